@@ -1,0 +1,130 @@
+# nervesim — one Makefile for build, tests, verification, benchmarks.
+# ---- options -------------------------------------------------------------------------
+OPENMP   ?= 1
+DEBUG    ?= 0
+SANITIZE ?= 0
+PROFILE  ?= 0
+# ---------------------------------------------------------------------------------------
+
+CC      ?= gcc
+PYTHON  ?= /usr/bin/python3
+THREADS ?= 2
+
+ifeq ($(SANITIZE),1)
+  BUILD ?= build/san
+else ifeq ($(DEBUG),1)
+  BUILD ?= build/debug
+else ifeq ($(PROFILE),1)
+  BUILD ?= build/prof
+else
+  BUILD ?= build
+endif
+
+# Library flags: pkg-config first, Debian paths as a fallback, a clear message if missing.
+PKGS := hdf5-serial gsl inih
+define pkg_flags
+$(if $(shell pkg-config --exists $(1) 2>/dev/null && echo y),$(shell pkg-config --$(2) $(1)),)
+endef
+MISSING := $(foreach p,$(PKGS) cmocka,$(if $(shell pkg-config --exists $(p) 2>/dev/null && echo y),,$(p)))
+
+CPPFLAGS += -Iinclude $(foreach p,$(PKGS),$(call pkg_flags,$(p),cflags)) -MMD -MP
+LDLIBS   += $(foreach p,$(PKGS),$(call pkg_flags,$(p),libs)) -lm
+TEST_LIBS = $(call pkg_flags,cmocka,libs)
+CPPFLAGS += $(call pkg_flags,cmocka,cflags)
+
+CSTD    = -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE
+WARN    = -Wall -Wextra -Wshadow -Wno-unknown-pragmas
+CFLAGS ?= -O3 -march=native
+CFLAGS += $(CSTD) $(WARN) -fopenmp-simd -fno-omit-frame-pointer -g
+ifeq ($(OPENMP),1)
+  CFLAGS  += -fopenmp
+  LDFLAGS += -fopenmp
+endif
+ifeq ($(DEBUG),1)
+  CFLAGS := $(filter-out -O3,$(CFLAGS)) -O0 -g3
+endif
+ifeq ($(SANITIZE),1)
+  CFLAGS  := $(filter-out -O3,$(CFLAGS)) -O1 -fsanitize=address,undefined -fno-sanitize-recover=undefined
+  LDFLAGS += -fsanitize=address,undefined
+endif
+ifeq ($(PROFILE),1)
+  CPPFLAGS += -DNS_PROFILE=1
+  CFLAGS   += -pg
+  LDFLAGS  += -pg
+endif
+# Translation units named *_fast.c may use fast-math (vectorised exp from libmvec);
+# each has a strict twin checked against it in the tests.
+FASTMATH = -ffast-math -fno-finite-math-only
+
+LIB_SRC  := $(filter-out src/main.c,$(wildcard src/*.c)) $(wildcard kernels/*.c)
+LIB_OBJ  := $(patsubst %.c,$(BUILD)/%.o,$(LIB_SRC))
+LIB      := $(BUILD)/libnervesim.a
+BIN      := $(BUILD)/nervesim
+TEST_SRC := $(wildcard tests/test_*.c)
+TEST_BIN := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC))
+BENCH_SRC:= $(wildcard perf/bench_*.c)
+BENCH_BIN:= $(patsubst perf/%.c,$(BUILD)/perf/%,$(BENCH_SRC))
+
+.PHONY: all check verify bench run deps format clean tidy info depcheck
+
+all: depcheck $(BIN)
+
+depcheck:
+ifneq ($(strip $(MISSING)),)
+	@echo "nervesim: missing libraries (pkg-config): $(MISSING)"; \
+	 echo "  install them with: make deps   (or: sudo apt-get install -y $(DEBIAN_PKGS))"; exit 1
+endif
+
+$(BUILD)/%.o: %.c Makefile
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(CFLAGS) $(if $(filter %_fast.c,$<),$(FASTMATH)) -c $< -o $@
+
+$(LIB): $(LIB_OBJ)
+	@mkdir -p $(dir $@)
+	$(AR) rcs $@ $^
+
+$(BIN): $(BUILD)/src/main.o $(LIB)
+	$(CC) $(LDFLAGS) $^ $(LDLIBS) -o $@
+
+$(BUILD)/tests/%: $(BUILD)/tests/%.o $(LIB)
+	$(CC) $(LDFLAGS) $^ $(TEST_LIBS) $(LDLIBS) -lgsl -o $@
+
+$(BUILD)/perf/%: $(BUILD)/perf/%.o $(LIB)
+	$(CC) $(LDFLAGS) $^ $(LDLIBS) -o $@
+
+# The suite CI runs: every tests/test_*.c program plus the CLI tests, one line each, a total.
+check: depcheck $(BIN) $(TEST_BIN)
+	@OMP_NUM_THREADS=$(THREADS) BUILD=$(BUILD) PYTHON=$(PYTHON) bash tests/run.sh $(TEST_BIN)
+
+# Slow verification (by hand): fine-resolution convergence, reference comparisons.
+verify: depcheck $(BIN) $(TEST_BIN)
+	@OMP_NUM_THREADS=$(THREADS) BUILD=$(BUILD) PYTHON=$(PYTHON) NS_VERIFY=1 bash tests/run.sh $(TEST_BIN)
+
+bench: depcheck $(BIN) $(BENCH_BIN)
+	@BUILD=$(BUILD) PYTHON=$(PYTHON) bash perf/run.sh $(BENCH_BIN)
+
+run: all
+	@mkdir -p out
+	$(BIN) run scenes/default.ini -o out/default.h5 --force
+	$(BIN) report out/default.h5
+
+DEBIAN_PKGS = build-essential pkg-config libhdf5-dev hdf5-tools libgsl-dev libinih-dev \
+              libcmocka-dev python3-matplotlib python3-h5py python3-numpy
+deps:
+	@if [ "$$(id -u)" = 0 ]; then \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(DEBIAN_PKGS); \
+	else echo "run as root, or: sudo apt-get install -y $(DEBIAN_PKGS)"; fi
+
+format:
+	clang-format -i $(wildcard src/*.c src/*.h kernels/*.c include/nervesim/*.h tests/*.c perf/*.c)
+
+tidy:
+	clang-tidy $(LIB_SRC) src/main.c -- $(CPPFLAGS) $(CSTD)
+
+info:
+	@echo "BUILD=$(BUILD) CC=$(CC)"; echo "CFLAGS=$(CFLAGS)"; echo "LDLIBS=$(LDLIBS)"
+
+clean:
+	rm -rf build out
+
+-include $(shell find $(BUILD) -name '*.d' 2>/dev/null)

@@ -1,0 +1,34 @@
+/* nervesim: shared definitions for every module (alignment, SIMD pragma, status codes). */
+#pragma once
+
+#include <stddef.h>
+#include <stdint.h>
+
+#define NS_VERSION "0.1.0"
+
+/* Every SoA array is 64-byte aligned and padded to a multiple of NS_PAD doubles so that
+ * SIMD loops never need a scalar tail and rows never share a cache line. */
+#define NS_ALIGN 64
+#define NS_PAD 8
+
+/* One macro for SIMD hints (libCEED's CeedPragmaSIMD idea): -fopenmp-simd is always on. */
+#define NS_PRAGMA(x) _Pragma(#x)
+#define NS_PRAGMA_SIMD NS_PRAGMA(omp simd)
+
+/* Status codes returned by kernels and modules; kernels never exit(). */
+typedef enum {
+  NS_OK = 0,
+  NS_ERR_INPUT = 1,    /* bad scene, key, value or file */
+  NS_ERR_IO = 2,       /* cannot read or write a file */
+  NS_ERR_NUMERIC = 3,  /* NaN, instability, no convergence */
+  NS_ERR_MEMORY = 4,   /* allocation failed or refused */
+  NS_ERR_INTERNAL = 5
+} NsStatus;
+
+/* Round n up to a multiple of NS_PAD (leading dimension of padded SoA arrays). */
+static inline ptrdiff_t ns_pad(ptrdiff_t n) { return (n + NS_PAD - 1) / NS_PAD * NS_PAD; }
+
+/* Aligned, zero-filled allocation of n doubles (padded); NULL on failure. Free with ns_free. */
+double *ns_alloc_double(ptrdiff_t n);
+void *ns_alloc_bytes(size_t bytes);
+void ns_free(void *p);
