@@ -1,0 +1,46 @@
+/* nervesim HDF5 I/O: files are written under a temporary name and renamed when complete, so
+ * a crash never leaves a file that looks finished; readers report truncated or foreign files
+ * clearly. Dataset paths are absolute ("/probes/p1/V_mV"); parent groups are created. */
+#pragma once
+
+#include <hdf5.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "nervesim/scene.h"
+
+typedef struct {
+  hid_t file;
+  char path[4096];
+  char tmp[4160];
+} NsH5;
+
+/* Create path's temporary twin. Refuses to replace an existing path unless force. */
+int io_create(NsH5 *h, const char *path, int force, NsError *err);
+/* Close and rename the temporary file over path. */
+int io_commit(NsH5 *h, NsError *err);
+/* Close and delete the temporary file (on any error). */
+void io_abort(NsH5 *h);
+
+int io_write_f64(hid_t file, const char *dset, const double *v, size_t n, const char *unit);
+int io_write_f64_2d(hid_t file, const char *dset, const double *v, size_t rows, size_t cols,
+                    const char *unit);
+int io_write_i32(hid_t file, const char *dset, const int32_t *v, size_t n);
+int io_write_i16(hid_t file, const char *dset, const int16_t *v, size_t n);
+int io_write_u8(hid_t file, const char *dset, const uint8_t *v, size_t n);
+int io_write_i64(hid_t file, const char *dset, const int64_t *v, size_t n);
+int io_attr_str(hid_t file, const char *obj, const char *name, const char *value);
+int io_attr_f64(hid_t file, const char *obj, const char *name, double value);
+/* Create a group (and parents) if missing. */
+int io_group(hid_t file, const char *group);
+
+/* Reading. io_open_read fails with a clear message for missing, foreign or truncated files. */
+hid_t io_open_read(const char *path, NsError *err);
+int io_exists(hid_t file, const char *obj);
+/* Reads a 1-D (or flattened) double dataset; *v is malloc'd. */
+int io_read_f64(hid_t file, const char *dset, double **v, size_t *n);
+/* String attribute into buf (empty if missing). */
+int io_read_attr_str(hid_t file, const char *obj, const char *name, char *buf, size_t len);
+/* Names of the members of a group, in creation order; *names[i] and *names are malloc'd. */
+int io_list(hid_t file, const char *group, char ***names, int *count);
+void io_free_list(char **names, int count);

@@ -1,0 +1,90 @@
+/* nervesim scenes: the INI schema (every key with type, unit, default, range, meaning),
+ * parsing with inih, command-line overrides, presets and validation. */
+#pragma once
+
+#include <stddef.h>
+#include <stdio.h>
+
+#define NS_LIST_MAX 64
+#define NS_STR_MAX 256
+#define NS_ERR_MAX 1024
+
+typedef struct {
+  char msg[NS_ERR_MAX];
+} NsError;
+
+typedef struct {
+  int n;
+  double v[NS_LIST_MAX];
+} NsList;
+
+typedef enum { NS_SIZE_SMALL = 0, NS_SIZE_BIG = 1 } NsBundleSize;
+typedef enum { NS_FIBRE_UNMYELINATED = 0, NS_FIBRE_MYELINATED = 1 } NsFibreType;
+typedef enum { NS_LAYOUT_GRID = 0, NS_LAYOUT_LIST = 1 } NsLayout;
+typedef enum { NS_LOAD_NONE = 0, NS_LOAD_PRESSURE = 1, NS_LOAD_STRETCH = 2 } NsLoadType;
+
+/* Values as the user wrote them (units in the key names). The derived SI geometry lives in
+ * Bundle (geometry.h); presets such as size = big are applied there, not here. */
+typedef struct {
+  struct {
+    char name[NS_STR_MAX];
+    double t_end_ms;
+  } scene;
+  struct {
+    int size;        /* NsBundleSize: big scales every length by 2, not the membrane */
+    int fibre_type;  /* NsFibreType */
+    int layout;      /* NsLayout */
+    int rows, cols;
+    double diameter_um, gap_fraction, margin_fraction, length_um;
+    double membrane_thickness_nm, node_length_um, node_spacing_um;
+    NsList centres_um, diameters_um; /* layout = list: x,y pairs and one diameter each */
+  } bundle;
+  struct {
+    int cells_per_diameter;
+    double hz_um;
+    NsList x_edges_um, y_edges_um, z_edges_um; /* explicit (graded) node coordinates */
+    double max_memory_GiB;
+  } grid;
+  struct {
+    int type; /* NsLoadType */
+    double pressure_kPa, stretch_percent, on_ms, off_ms, ramp_ms;
+  } load;
+  struct {
+    double probe_interval_ms, snapshot_interval_ms;
+    int xdmf;
+  } output;
+} Scene;
+
+typedef enum { NS_KEY_DOUBLE, NS_KEY_INT, NS_KEY_BOOL, NS_KEY_STRING, NS_KEY_ENUM, NS_KEY_LIST } NsKeyType;
+
+typedef struct {
+  const char *section, *key;
+  NsKeyType type;
+  size_t offset;        /* into Scene */
+  const char *dflt;     /* default as text, parsed like user input */
+  double min, max;      /* accepted range (numbers, list entries, list length for lists: no) */
+  const char *choices;  /* enum: "a|b|c", index = stored value */
+  const char *unit;     /* for the reference table */
+  const char *doc;
+} NsKey;
+
+/* The schema, in documentation order. */
+const NsKey *scene_keys(size_t *count);
+const NsKey *scene_key_find(const char *section, const char *key);
+
+void scene_defaults(Scene *s);
+/* Parse an INI file over the current values. 0 on success, else err says file:line, key, why. */
+int scene_load_file(Scene *s, const char *path, NsError *err);
+int scene_load_string(Scene *s, const char *text, NsError *err);
+/* Apply "section.key=value". */
+int scene_set(Scene *s, const char *assignment, NsError *err);
+/* Cross-key checks (contradictory load, lists of the wrong length, ...). Geometry checks that
+ * need the derived bundle are in bundle_create. */
+int scene_validate(const Scene *s, NsError *err);
+
+/* A key's current value as text (the resolved scene). buf must hold NS_ERR_MAX chars. */
+void scene_value_text(const Scene *s, const NsKey *k, char *buf, size_t len);
+/* The resolved scene as INI text. */
+void scene_print(FILE *f, const Scene *s);
+/* The key reference as a Markdown table (README) */
+void scene_print_reference(FILE *f);

@@ -1,0 +1,136 @@
+/* `nervesim report`: the summary table or a probe's time series from an output file. */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cli.h"
+#include "nervesim/io.h"
+
+static void report_help(FILE *f) {
+  fprintf(f, "usage: nervesim report OUT.h5 [--csv]\n"
+             "       nervesim report OUT.h5 --trace NAME [--csv]\n\n"
+             "Without --trace: the per-fibre summary. With --trace: the probe's time series\n"
+             "(time_ms first, then every quantity recorded at that probe).\n");
+}
+
+static void print_value(double v, int csv) {
+  if (csv) printf("%.10g", v);
+  else printf(" %14.6g", v);
+}
+
+static int split_columns(char *cols, char **names, int max) {
+  int n = 0;
+  for (char *tok = strtok(cols, ","); tok && n < max; tok = strtok(NULL, ",")) names[n++] = tok;
+  return n;
+}
+
+static int report_summary(hid_t f, const char *path, int csv) {
+  char cols[8192], scene[NS_STR_MAX];
+  if (io_read_attr_str(f, "/summary", "columns", cols, sizeof cols)) {
+    fprintf(stderr, "nervesim report: %s has no /summary (incomplete run?)\n", path);
+    return NS_EXIT_IO;
+  }
+  io_read_attr_str(f, "/scene", "scene.name", scene, sizeof scene);
+  char *names[128];
+  double *data[128];
+  size_t rows = 0;
+  int n = split_columns(cols, names, 128);
+  for (int c = 0; c < n; c++) {
+    char p[256];
+    size_t len;
+    snprintf(p, sizeof p, "/summary/%s", names[c]);
+    if (io_read_f64(f, p, &data[c], &len)) {
+      fprintf(stderr, "nervesim report: %s: cannot read %s\n", path, p);
+      for (int d = 0; d < c; d++) free(data[d]);
+      return NS_EXIT_IO;
+    }
+    rows = len;
+  }
+  printf(csv ? "scene" : "%-16s", csv ? "" : "scene");
+  for (int c = 0; c < n; c++) printf(csv ? ",%s" : " %14.14s", names[c]);
+  printf("\n");
+  for (size_t r = 0; r < rows; r++) {
+    printf(csv ? "%s" : "%-16s", scene);
+    for (int c = 0; c < n; c++) {
+      if (csv) printf(",");
+      print_value(data[c][r], csv);
+    }
+    printf("\n");
+  }
+  for (int c = 0; c < n; c++) free(data[c]);
+  return 0;
+}
+
+static int report_trace(hid_t f, const char *path, const char *name, int csv) {
+  char group[512];
+  snprintf(group, sizeof group, "/probes/%s", name);
+  char **ds = NULL;
+  int nd = 0;
+  if (!strchr(name, '/') && io_list(f, group, &ds, &nd) == 0 && nd > 0) {
+    double *data[128];
+    size_t len[128], rows = 0;
+    int n = 0, tcol = -1;
+    for (int d = 0; d < nd && n < 128; d++) {
+      char p[1024];
+      snprintf(p, sizeof p, "%s/%s", group, ds[d]);
+      if (io_read_f64(f, p, &data[n], &len[n])) continue;
+      if (!strcmp(ds[d], "time_ms")) tcol = n;
+      ds[n] = ds[d];
+      if (len[n] > rows) rows = len[n];
+      n++;
+    }
+    /* time first, then the rest in name order */
+    int order[128], k = 0;
+    if (tcol >= 0) order[k++] = tcol;
+    for (int c = 0; c < n; c++)
+      if (c != tcol) order[k++] = c;
+    for (int c = 0; c < n; c++) printf(csv ? "%s%s" : " %14.14s", (csv && c) ? "," : "", ds[order[c]]);
+    printf("\n");
+    for (size_t r = 0; r < rows; r++) {
+      for (int c = 0; c < n; c++) {
+        if (csv && c) printf(",");
+        int o = order[c];
+        print_value(r < len[o] ? data[o][r] : 0.0 / 0.0, csv);
+      }
+      printf("\n");
+    }
+    for (int c = 0; c < n; c++) free(data[c]);
+    io_free_list(ds, nd);
+    return 0;
+  }
+  io_free_list(ds, nd);
+  char **probes = NULL;
+  int np = 0;
+  io_list(f, "/probes", &probes, &np);
+  fprintf(stderr, "nervesim report: %s has no probe '%s'; probes:", path, name);
+  for (int i = 0; i < np; i++) fprintf(stderr, " %s", probes[i]);
+  fprintf(stderr, "%s\n", np ? "" : " (none)");
+  io_free_list(probes, np);
+  return NS_EXIT_INPUT;
+}
+
+int cmd_report(int argc, char **argv) {
+  const char *path = NULL, *trace = NULL;
+  int csv = 0;
+  for (int i = 1; i < argc; i++) {
+    if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) return report_help(stdout), 0;
+    else if (!strcmp(argv[i], "--csv")) csv = 1;
+    else if (!strcmp(argv[i], "--trace") && i + 1 < argc) trace = argv[++i];
+    else if (argv[i][0] != '-' && !path) path = argv[i];
+    else {
+      fprintf(stderr, "nervesim report: unexpected argument '%s'\n", argv[i]);
+      report_help(stderr);
+      return NS_EXIT_USAGE;
+    }
+  }
+  if (!path) return report_help(stderr), NS_EXIT_USAGE;
+  NsError err = {{0}};
+  hid_t f = io_open_read(path, &err);
+  if (f < 0) {
+    fprintf(stderr, "nervesim report: %s\n", err.msg);
+    return NS_EXIT_IO;
+  }
+  int rc = trace ? report_trace(f, path, trace, csv) : report_summary(f, path, csv);
+  H5Fclose(f);
+  return rc;
+}

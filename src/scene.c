@@ -1,0 +1,556 @@
+/* Scene parsing: INI text (inih) and --set overrides into a Scene, with errors that name the
+ * file, line, key, value and what was expected. */
+#include "nervesim/scene.h"
+
+#include <ctype.h>
+#include <errno.h>
+#include <ini.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define INI_LINE_LIMIT 199 /* inih's INI_MAX_LINE (200) less the terminator */
+
+static void err_set(NsError *err, const char *fmt, ...) {
+  if (!err) return;
+  va_list ap;
+  va_start(ap, fmt);
+  vsnprintf(err->msg, sizeof err->msg, fmt, ap);
+  va_end(ap);
+}
+
+static void *field(Scene *s, const NsKey *k) { return (char *)s + k->offset; }
+static const void *cfield(const Scene *s, const NsKey *k) { return (const char *)s + k->offset; }
+
+/* ---- suggestions ---------------------------------------------------------------------- */
+
+static size_t edit_distance(const char *a, const char *b) {
+  size_t la = strlen(a), lb = strlen(b);
+  if (la > 63 || lb > 63) return 99;
+  size_t d[64][64];
+  for (size_t i = 0; i <= la; i++) d[i][0] = i;
+  for (size_t j = 0; j <= lb; j++) d[0][j] = j;
+  for (size_t i = 1; i <= la; i++)
+    for (size_t j = 1; j <= lb; j++) {
+      size_t sub = d[i - 1][j - 1] + (tolower((unsigned char)a[i - 1]) != tolower((unsigned char)b[j - 1]));
+      size_t del = d[i - 1][j] + 1, ins = d[i][j - 1] + 1;
+      d[i][j] = sub < del ? (sub < ins ? sub : ins) : (del < ins ? del : ins);
+    }
+  return d[la][lb];
+}
+
+static int section_exists(const char *section) {
+  size_t n;
+  const NsKey *k = scene_keys(&n);
+  for (size_t i = 0; i < n; i++)
+    if (!strcmp(k[i].section, section)) return 1;
+  return 0;
+}
+
+static const char *closest_section(const char *section) {
+  size_t n, best = 99;
+  const NsKey *k = scene_keys(&n);
+  const char *arg = NULL;
+  for (size_t i = 0; i < n; i++) {
+    size_t d = edit_distance(section, k[i].section);
+    if (d < best) best = d, arg = k[i].section;
+  }
+  return arg;
+}
+
+/* Closest key: within the section by key name, else anywhere by "section.key". */
+static const NsKey *closest_key(const char *section, const char *key) {
+  size_t n, best = 99;
+  const NsKey *k = scene_keys(&n), *arg = NULL;
+  char full[256], cand[256];
+  snprintf(full, sizeof full, "%s.%s", section, key);
+  for (size_t i = 0; i < n; i++) {
+    size_t d;
+    if (!strcmp(k[i].section, section)) {
+      d = edit_distance(key, k[i].key);
+    } else {
+      snprintf(cand, sizeof cand, "%s.%s", k[i].section, k[i].key);
+      d = edit_distance(full, cand) + 1;
+      if (!strcmp(key, k[i].key)) d = 1;
+    }
+    if (d < best) best = d, arg = &k[i];
+  }
+  return arg;
+}
+
+/* ---- value parsing -------------------------------------------------------------------- */
+
+static const char *skip_ws(const char *p) {
+  while (*p && isspace((unsigned char)*p)) p++;
+  return p;
+}
+
+static int parse_number(const char *text, double *out) {
+  char *end;
+  errno = 0;
+  double v = strtod(text, &end);
+  if (end == text || errno == ERANGE || !isfinite(v)) return -1;
+  if (*skip_ws(end)) return -1;
+  *out = v;
+  return 0;
+}
+
+static void range_text(const NsKey *k, char *buf, size_t len) {
+  if (k->max >= 1e299)
+    snprintf(buf, len, "[%g, inf)", k->min);
+  else
+    snprintf(buf, len, "[%g, %g]", k->min, k->max);
+}
+
+static int choice_index(const char *choices, const char *value) {
+  int idx = 0;
+  const char *p = choices;
+  size_t lv = strlen(value);
+  while (*p) {
+    const char *bar = strchr(p, '|');
+    size_t len = bar ? (size_t)(bar - p) : strlen(p);
+    if (len == lv && !strncmp(p, value, len)) return idx;
+    idx++;
+    if (!bar) break;
+    p = bar + 1;
+  }
+  return -1;
+}
+
+static int parse_list(const char *text, NsList *list, int append, const NsKey *k, NsError *err,
+                      const char *where) {
+  if (!append) list->n = 0;
+  const char *p = text;
+  while (*(p = skip_ws(p))) {
+    char *end;
+    errno = 0;
+    double v = strtod(p, &end);
+    if (end == p || errno == ERANGE || !isfinite(v)) {
+      err_set(err, "%s[%s] %s: '%s' is not a comma-separated list of numbers in %s", where,
+              k->section, k->key, text, k->unit);
+      return -1;
+    }
+    if (v < k->min || v > k->max) {
+      char r[64];
+      range_text(k, r, sizeof r);
+      err_set(err, "%s[%s] %s: entry %g is out of range; accepted %s %s", where, k->section,
+              k->key, v, r, k->unit);
+      return -1;
+    }
+    if (list->n >= NS_LIST_MAX) {
+      err_set(err, "%s[%s] %s: more than %d entries", where, k->section, k->key, NS_LIST_MAX);
+      return -1;
+    }
+    list->v[list->n++] = v;
+    p = skip_ws(end);
+    if (*p == ',') p++;
+    else if (*p && !isdigit((unsigned char)*p) && *p != '-' && *p != '+' && *p != '.') {
+      err_set(err, "%s[%s] %s: unexpected '%c' in list '%s' (separate numbers by commas; the "
+              "unit %s is in the key name)", where, k->section, k->key, *p, text, k->unit);
+      return -1;
+    }
+  }
+  return 0;
+}
+
+/* Parse text for key k into s. where = "file:line: " or "--set: ". */
+static int key_assign(Scene *s, const NsKey *k, const char *text, int append, NsError *err,
+                      const char *where) {
+  char r[64];
+  range_text(k, r, sizeof r);
+  switch (k->type) {
+  case NS_KEY_DOUBLE: {
+    double v;
+    if (parse_number(text, &v)) {
+      err_set(err, "%s[%s] %s = '%s': expected a number in %s (the unit is in the key name), "
+              "accepted %s", where, k->section, k->key, text, *k->unit ? k->unit : "no unit", r);
+      return -1;
+    }
+    if (v < k->min || v > k->max) {
+      err_set(err, "%s[%s] %s = %g is out of range; accepted %s %s", where, k->section, k->key,
+              v, r, k->unit);
+      return -1;
+    }
+    *(double *)field(s, k) = v;
+    return 0;
+  }
+  case NS_KEY_INT: {
+    double v;
+    if (parse_number(text, &v) || v != floor(v)) {
+      err_set(err, "%s[%s] %s = '%s': expected an integer, accepted %s", where, k->section,
+              k->key, text, r);
+      return -1;
+    }
+    if (v < k->min || v > k->max) {
+      err_set(err, "%s[%s] %s = %g is out of range; accepted %s", where, k->section, k->key, v,
+              r);
+      return -1;
+    }
+    *(int *)field(s, k) = (int)v;
+    return 0;
+  }
+  case NS_KEY_BOOL: {
+    static const char *yes[] = {"true", "yes", "on", "1"}, *no[] = {"false", "no", "off", "0"};
+    for (int i = 0; i < 4; i++) {
+      if (!strcmp(text, yes[i])) return *(int *)field(s, k) = 1, 0;
+      if (!strcmp(text, no[i])) return *(int *)field(s, k) = 0, 0;
+    }
+    err_set(err, "%s[%s] %s = '%s': expected true or false", where, k->section, k->key, text);
+    return -1;
+  }
+  case NS_KEY_STRING:
+    if (strlen(text) >= NS_STR_MAX) {
+      err_set(err, "%s[%s] %s: longer than %d characters", where, k->section, k->key,
+              NS_STR_MAX - 1);
+      return -1;
+    }
+    for (const char *p = text; *p; p++)
+      if (!isalnum((unsigned char)*p) && !strchr("_-.+", *p)) {
+        err_set(err, "%s[%s] %s = '%s': use letters, digits and _-.+ only (it names files)",
+                where, k->section, k->key, text);
+        return -1;
+      }
+    snprintf((char *)field(s, k), NS_STR_MAX, "%s", text);
+    return 0;
+  case NS_KEY_ENUM: {
+    int idx = choice_index(k->choices, text);
+    if (idx < 0) {
+      err_set(err, "%s[%s] %s = '%s': expected one of %s", where, k->section, k->key, text,
+              k->choices);
+      return -1;
+    }
+    *(int *)field(s, k) = idx;
+    return 0;
+  }
+  case NS_KEY_LIST:
+    return parse_list(text, (NsList *)field(s, k), append, k, err, where);
+  }
+  return -1;
+}
+
+void scene_defaults(Scene *s) {
+  memset(s, 0, sizeof *s);
+  size_t n;
+  const NsKey *k = scene_keys(&n);
+  for (size_t i = 0; i < n; i++) {
+    NsError e;
+    if (key_assign(s, &k[i], k[i].dflt, 0, &e, "default: ")) {
+      fprintf(stderr, "nervesim: internal error, bad default: %s\n", e.msg);
+      abort();
+    }
+  }
+}
+
+/* ---- INI files ------------------------------------------------------------------------ */
+
+/* Debian's inih is built without INI_HANDLER_LINENO, so the reader counts lines: inih calls
+ * the handler right after reading the line it came from. */
+typedef struct {
+  const char *p;
+  int line;
+} StrReader;
+
+typedef struct {
+  Scene *s;
+  NsError *err;
+  const char *path;
+  StrReader reader;
+  int failed;
+  const NsKey *last;
+  unsigned char seen[512];
+} ParseCtx;
+
+static int scene_ini_handler(void *user, const char *section, const char *name, const char *value) {
+  ParseCtx *c = user;
+  int lineno = c->reader.line;
+  if (c->failed) return 1;
+  char where[600];
+  snprintf(where, sizeof where, "%s:%d: ", c->path, lineno);
+  const NsKey *k = scene_key_find(section, name);
+  if (!k) {
+    c->failed = 1;
+    if (!section_exists(section)) {
+      const char *sug = closest_section(section);
+      err_set(c->err, "%sunknown section [%s]%s%s%s", where, section, sug ? "; did you mean [" : "",
+              sug ? sug : "", sug ? "]?" : "");
+    } else {
+      const NsKey *sug = closest_key(section, name);
+      err_set(c->err, "%sunknown key '%s' in [%s]; did you mean %s.%s?", where, name, section,
+              sug->section, sug->key);
+    }
+    return 0;
+  }
+  size_t n, idx = (size_t)(k - scene_keys(&n));
+  int continued = (k == c->last && k->type == NS_KEY_LIST);
+  if (c->seen[idx] && !continued) {
+    c->failed = 1;
+    err_set(c->err, "%s[%s] %s is given twice", where, section, name);
+    return 0;
+  }
+  c->seen[idx] = 1;
+  c->last = k;
+  if (key_assign(c->s, k, value, continued, c->err, where)) {
+    c->failed = 1;
+    return 0;
+  }
+  return 1;
+}
+
+/* inih silently splits lines longer than its buffer: refuse them first. */
+static int check_line_lengths(const char *text, const char *path, NsError *err) {
+  int line = 1;
+  size_t len = 0;
+  for (const char *p = text; *p; p++) {
+    if (*p == '\n') {
+      line++, len = 0;
+      continue;
+    }
+    if (++len > INI_LINE_LIMIT) {
+      err_set(err, "%s:%d: line longer than %d characters; continue long lists on indented "
+              "lines", path, line, INI_LINE_LIMIT);
+      return -1;
+    }
+  }
+  return 0;
+}
+
+static char *str_reader(char *buf, int size, void *stream) {
+  StrReader *r = stream;
+  if (!*r->p) return NULL;
+  r->line++;
+  int i = 0;
+  while (i < size - 1 && *r->p) {
+    char ch = *r->p++;
+    buf[i++] = ch;
+    if (ch == '\n') break;
+  }
+  buf[i] = 0;
+  return buf;
+}
+
+static int parse_text(Scene *s, const char *text, const char *path, NsError *err) {
+  if (check_line_lengths(text, path, err)) return -1;
+  Scene trial = *s; /* nothing changes on error */
+  ParseCtx c = {.s = &trial, .err = err, .path = path, .reader = {text, 0}};
+  int rc = ini_parse_stream(str_reader, &c.reader, scene_ini_handler, &c);
+  if (c.failed) return -1;
+  if (rc != 0) {
+    err_set(err, "%s:%d: syntax error (expected [section] or key = value)", path, rc);
+    return -1;
+  }
+  *s = trial;
+  return 0;
+}
+
+int scene_load_string(Scene *s, const char *text, NsError *err) {
+  return parse_text(s, text, "<string>", err);
+}
+
+int scene_load_file(Scene *s, const char *path, NsError *err) {
+  FILE *f = fopen(path, "rb");
+  if (!f) {
+    err_set(err, "%s: cannot open scene file: %s", path, strerror(errno));
+    return -1;
+  }
+  size_t cap = 1 << 16, len = 0;
+  char *buf = malloc(cap);
+  size_t got;
+  while (buf && (got = fread(buf + len, 1, cap - len - 1, f)) > 0) {
+    len += got;
+    if (len + 1 == cap) {
+      if (cap >= (size_t)64 << 20) {
+        err_set(err, "%s: scene file larger than 64 MiB", path);
+        free(buf);
+        fclose(f);
+        return -1;
+      }
+      char *nb = realloc(buf, cap *= 2);
+      if (!nb) free(buf);
+      buf = nb;
+    }
+  }
+  fclose(f);
+  if (!buf) {
+    err_set(err, "%s: out of memory reading the scene", path);
+    return -1;
+  }
+  buf[len] = 0;
+  if (memchr(buf, 0, len)) {
+    err_set(err, "%s: binary data (NUL byte) in a scene file", path);
+    free(buf);
+    return -1;
+  }
+  int rc = parse_text(s, buf, path, err);
+  free(buf);
+  return rc;
+}
+
+int scene_set(Scene *s, const char *assignment, NsError *err) {
+  const char *eq = strchr(assignment, '=');
+  const char *dot = strchr(assignment, '.');
+  if (!eq || !dot || dot > eq) {
+    err_set(err, "--set '%s': expected section.key=value", assignment);
+    return -1;
+  }
+  char section[128], key[128], value[1024];
+  size_t ls = (size_t)(dot - assignment), lk = (size_t)(eq - dot - 1);
+  if (ls == 0 || ls >= sizeof section || lk == 0 || lk >= sizeof key ||
+      strlen(eq + 1) >= sizeof value) {
+    err_set(err, "--set '%s': expected section.key=value", assignment);
+    return -1;
+  }
+  memcpy(section, assignment, ls), section[ls] = 0;
+  memcpy(key, dot + 1, lk), key[lk] = 0;
+  snprintf(value, sizeof value, "%s", skip_ws(eq + 1));
+  for (size_t i = strlen(value); i > 0 && isspace((unsigned char)value[i - 1]); i--) value[i - 1] = 0;
+  const NsKey *k = scene_key_find(section, key);
+  if (!k) {
+    if (!section_exists(section)) {
+      err_set(err, "--set %s.%s: unknown section [%s]; did you mean [%s]?", section, key, section,
+              closest_section(section));
+    } else {
+      const NsKey *sug = closest_key(section, key);
+      err_set(err, "--set %s.%s: unknown key; did you mean %s.%s?", section, key, sug->section,
+              sug->key);
+    }
+    return -1;
+  }
+  Scene trial = *s;
+  if (key_assign(&trial, k, value, 0, err, "--set ")) return -1;
+  *s = trial;
+  return 0;
+}
+
+int scene_validate(const Scene *s, NsError *err) {
+  const char *w = "scene: ";
+  if (s->load.off_ms < s->load.on_ms) {
+    err_set(err, "%s[load] off_ms = %g is before on_ms = %g", w, s->load.off_ms, s->load.on_ms);
+    return -1;
+  }
+  if (s->load.ramp_ms > 0 && s->load.on_ms + s->load.ramp_ms > s->load.off_ms) {
+    err_set(err, "%s[load] ramp_ms = %g does not fit between on_ms = %g and off_ms = %g", w,
+            s->load.ramp_ms, s->load.on_ms, s->load.off_ms);
+    return -1;
+  }
+  if (s->load.type == NS_LOAD_PRESSURE && !(s->load.pressure_kPa > 0)) {
+    err_set(err, "%s[load] type = pressure needs pressure_kPa > 0", w);
+    return -1;
+  }
+  if (s->load.type == NS_LOAD_STRETCH && !(s->load.stretch_percent > 0)) {
+    err_set(err, "%s[load] type = stretch needs stretch_percent > 0", w);
+    return -1;
+  }
+  if (s->load.type != NS_LOAD_PRESSURE && s->load.pressure_kPa > 0) {
+    err_set(err, "%s[load] pressure_kPa = %g is set but type is not pressure", w,
+            s->load.pressure_kPa);
+    return -1;
+  }
+  if (s->load.type != NS_LOAD_STRETCH && s->load.stretch_percent > 0) {
+    err_set(err, "%s[load] stretch_percent = %g is set but type is not stretch", w,
+            s->load.stretch_percent);
+    return -1;
+  }
+  if (s->bundle.layout == NS_LAYOUT_LIST) {
+    const NsList *c = &s->bundle.centres_um, *d = &s->bundle.diameters_um;
+    if (c->n == 0 || c->n % 2) {
+      err_set(err, "%s[bundle] layout = list needs centres_um as x,y pairs (got %d numbers)", w,
+              c->n);
+      return -1;
+    }
+    if (d->n != 1 && d->n != c->n / 2) {
+      err_set(err, "%s[bundle] diameters_um has %d entries for %d fibres (give one, or one "
+              "per fibre)", w, d->n, c->n / 2);
+      return -1;
+    }
+  } else if (s->bundle.centres_um.n || s->bundle.diameters_um.n) {
+    err_set(err, "%s[bundle] centres_um/diameters_um need layout = list", w);
+    return -1;
+  }
+  const NsList *edges[3] = {&s->grid.x_edges_um, &s->grid.y_edges_um, &s->grid.z_edges_um};
+  for (int a = 0; a < 3; a++) {
+    const NsList *e = edges[a];
+    if (e->n == 1) {
+      err_set(err, "%s[grid] %c_edges_um needs at least two node coordinates", w, 'x' + a);
+      return -1;
+    }
+    for (int i = 1; i < e->n; i++)
+      if (!(e->v[i] > e->v[i - 1])) {
+        err_set(err, "%s[grid] %c_edges_um must increase (entry %d: %g after %g)", w, 'x' + a,
+                i + 1, e->v[i], e->v[i - 1]);
+        return -1;
+      }
+  }
+  return 0;
+}
+
+void scene_value_text(const Scene *s, const NsKey *k, char *buf, size_t len) {
+  const void *f = cfield(s, k);
+  switch (k->type) {
+  case NS_KEY_DOUBLE: snprintf(buf, len, "%.17g", *(const double *)f); break;
+  case NS_KEY_INT: snprintf(buf, len, "%d", *(const int *)f); break;
+  case NS_KEY_BOOL: snprintf(buf, len, "%s", *(const int *)f ? "true" : "false"); break;
+  case NS_KEY_STRING: snprintf(buf, len, "%s", (const char *)f); break;
+  case NS_KEY_ENUM: {
+    int idx = *(const int *)f, i = 0;
+    const char *p = k->choices;
+    while (i < idx && (p = strchr(p, '|'))) p++, i++;
+    size_t l = p ? strcspn(p, "|") : 0;
+    snprintf(buf, len, "%.*s", (int)l, p ? p : "");
+    break;
+  }
+  case NS_KEY_LIST: {
+    const NsList *l = f;
+    size_t used = 0;
+    buf[0] = 0;
+    for (int i = 0; i < l->n && used < len; i++)
+      used += (size_t)snprintf(buf + used, len - used, i ? ", %.17g" : "%.17g", l->v[i]);
+    break;
+  }
+  }
+}
+
+/* Shortest text that reads back to the same double, for the printed scene. */
+static void short_value(const Scene *s, const NsKey *k, char *buf, size_t len) {
+  if (k->type == NS_KEY_DOUBLE) {
+    double v = *(const double *)cfield(s, k);
+    for (int p = 6; p <= 17; p++) {
+      snprintf(buf, len, "%.*g", p, v);
+      if (strtod(buf, NULL) == v) return;
+    }
+  }
+  scene_value_text(s, k, buf, len);
+}
+
+void scene_print(FILE *f, const Scene *s) {
+  size_t n;
+  const NsKey *k = scene_keys(&n);
+  const char *sec = "";
+  char buf[NS_ERR_MAX * 2];
+  for (size_t i = 0; i < n; i++) {
+    if (strcmp(sec, k[i].section)) fprintf(f, "%s[%s]\n", i ? "\n" : "", sec = k[i].section);
+    short_value(s, &k[i], buf, sizeof buf);
+    fprintf(f, "%s = %s\n", k[i].key, buf);
+  }
+}
+
+void scene_print_reference(FILE *f) {
+  size_t n;
+  const NsKey *k = scene_keys(&n);
+  const char *sec = "";
+  for (size_t i = 0; i < n; i++) {
+    if (strcmp(sec, k[i].section)) {
+      fprintf(f, "\n**[%s]**\n\n| key | type | unit | default | range / choices | meaning |\n"
+                 "|---|---|---|---|---|---|\n", sec = k[i].section);
+    }
+    static const char *tn[] = {"number", "integer", "bool", "text", "choice", "list"};
+    char range[128] = "";
+    if (k[i].type == NS_KEY_ENUM) snprintf(range, sizeof range, "%s", k[i].choices);
+    else if (k[i].type == NS_KEY_DOUBLE || k[i].type == NS_KEY_INT || k[i].type == NS_KEY_LIST)
+      range_text(&k[i], range, sizeof range);
+    for (char *p = range; *p; p++)
+      if (*p == '|') *p = '/';
+    fprintf(f, "| `%s` | %s | %s | %s | %s | %s |\n", k[i].key, tn[k[i].type], k[i].unit,
+            *k[i].dflt ? k[i].dflt : "(empty)", range, k[i].doc);
+  }
+}
