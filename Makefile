@@ -65,7 +65,8 @@ TEST_BIN := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC))
 BENCH_SRC:= $(wildcard perf/bench_*.c)
 BENCH_BIN:= $(patsubst perf/%.c,$(BUILD)/perf/%,$(BENCH_SRC))
 
-.PHONY: all check verify bench run deps format clean tidy info depcheck
+.PHONY: all check verify bench run deps format clean tidy info depcheck docs
+.SECONDARY:
 
 all: depcheck $(BIN)
 
@@ -114,6 +115,10 @@ deps:
 	@if [ "$$(id -u)" = 0 ]; then \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(DEBIAN_PKGS); \
 	else echo "run as root, or: sudo apt-get install -y $(DEBIAN_PKGS)"; fi
+
+# Regenerate the README's scene key reference from the schema (tests check they agree).
+docs: $(BIN)
+	@$(PYTHON) tools/readme_keys.py README.md $(BIN)
 
 format:
 	clang-format -i $(wildcard src/*.c src/*.h kernels/*.c include/nervesim/*.h tests/*.c perf/*.c)

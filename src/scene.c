@@ -154,6 +154,13 @@ static int parse_list(const char *text, NsList *list, int append, const NsKey *k
   return 0;
 }
 
+static void trim(char *t) {
+  size_t n = strlen(t), a = 0;
+  while (n > 0 && isspace((unsigned char)t[n - 1])) t[--n] = 0;
+  while (isspace((unsigned char)t[a])) a++;
+  memmove(t, t + a, n - a + 1);
+}
+
 /* Parse text for key k into s. where = "file:line: " or "--set: ". */
 static int key_assign(Scene *s, const NsKey *k, const char *text, int append, NsError *err,
                       const char *where) {
@@ -256,7 +263,7 @@ typedef struct {
   NsError *err;
   const char *path;
   StrReader reader;
-  int failed;
+  int failed, err_line;
   const NsKey *last;
   unsigned char seen[512];
 } ParseCtx;
@@ -264,13 +271,16 @@ typedef struct {
 static int scene_ini_handler(void *user, const char *section, const char *name, const char *value) {
   ParseCtx *c = user;
   int lineno = c->reader.line;
+  c->err_line = lineno; /* the line of the error, if this call reports one */
   if (c->failed) return 1;
   char where[600];
   snprintf(where, sizeof where, "%s:%d: ", c->path, lineno);
   const NsKey *k = scene_key_find(section, name);
   if (!k) {
     c->failed = 1;
-    if (!section_exists(section)) {
+    if (!*section) {
+      err_set(c->err, "%skey '%s' is outside any [section]", where, name);
+    } else if (!section_exists(section)) {
       const char *sug = closest_section(section);
       err_set(c->err, "%sunknown section [%s]%s%s%s", where, section, sug ? "; did you mean [" : "",
               sug ? sug : "", sug ? "]?" : "");
@@ -334,11 +344,11 @@ static int parse_text(Scene *s, const char *text, const char *path, NsError *err
   Scene trial = *s; /* nothing changes on error */
   ParseCtx c = {.s = &trial, .err = err, .path = path, .reader = {text, 0}};
   int rc = ini_parse_stream(str_reader, &c.reader, scene_ini_handler, &c);
-  if (c.failed) return -1;
-  if (rc != 0) {
+  if (rc > 0 && (!c.failed || rc < c.err_line)) {
     err_set(err, "%s:%d: syntax error (expected [section] or key = value)", path, rc);
     return -1;
   }
+  if (c.failed || rc) return -1;
   *s = trial;
   return 0;
 }
@@ -402,6 +412,8 @@ int scene_set(Scene *s, const char *assignment, NsError *err) {
   }
   memcpy(section, assignment, ls), section[ls] = 0;
   memcpy(key, dot + 1, lk), key[lk] = 0;
+  trim(section);
+  trim(key);
   snprintf(value, sizeof value, "%s", skip_ws(eq + 1));
   for (size_t i = strlen(value); i > 0 && isspace((unsigned char)value[i - 1]); i--) value[i - 1] = 0;
   const NsKey *k = scene_key_find(section, key);

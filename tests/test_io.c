@@ -1,0 +1,172 @@
+/* HDF5 output: atomic commit, refusal to overwrite, abort leaves nothing, round trips, and
+ * clear failures on foreign or truncated files. Also the grid index helper. */
+#include "ns_test.h"
+
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "nervesim/geometry.h"
+#include "nervesim/io.h"
+#include "nervesim/output.h"
+
+static char dir[64];
+
+static int setup(void **st) {
+  (void)st;
+  snprintf(dir, sizeof dir, "/tmp/ns_test_io_XXXXXX");
+  return mkdtemp(dir) ? 0 : -1;
+}
+
+static int teardown(void **st) {
+  (void)st;
+  char cmd[128];
+  snprintf(cmd, sizeof cmd, "rm -rf %s", dir);
+  return system(cmd);
+}
+
+static void path_in(char *buf, size_t n, const char *name) { snprintf(buf, n, "%s/%s", dir, name); }
+
+static void test_commit_abort_force(void **st) {
+  (void)st;
+  char p[128], tmp[160];
+  path_in(p, sizeof p, "a.h5");
+  snprintf(tmp, sizeof tmp, "%s.tmp", p);
+  NsH5 h;
+  NsError e;
+  assert_int_equal(io_create(&h, p, 0, &e), 0);
+  assert_int_equal(access(p, F_OK), -1); /* only the temporary exists while writing */
+  assert_int_equal(access(tmp, F_OK), 0);
+  double v[3] = {1, 2, 3};
+  assert_int_equal(io_write_f64(h.file, "/probes/x/V_mV", v, 3, "mV"), 0);
+  assert_int_equal(io_attr_str(h.file, "/scene", "scene.name", "t"), 0);
+  assert_int_equal(io_commit(&h, &e), 0);
+  assert_int_equal(access(p, F_OK), 0);
+  assert_int_equal(access(tmp, F_OK), -1);
+  /* No overwrite without force; an aborted write leaves the old file and no temporary. */
+  assert_int_not_equal(io_create(&h, p, 0, &e), 0);
+  assert_non_null(strstr(e.msg, "--force"));
+  assert_int_equal(io_create(&h, p, 1, &e), 0);
+  io_abort(&h);
+  assert_int_equal(access(tmp, F_OK), -1);
+  hid_t f = io_open_read(p, &e);
+  assert_true(f >= 0);
+  double *r;
+  size_t n;
+  assert_int_equal(io_read_f64(f, "/probes/x/V_mV", &r, &n), 0);
+  assert_int_equal(n, 3);
+  assert_true(r[2] == 3);
+  free(r);
+  char unit[16];
+  assert_int_equal(io_read_attr_str(f, "/probes/x/V_mV", "unit", unit, sizeof unit), 0);
+  assert_string_equal(unit, "mV");
+  H5Fclose(f);
+  /* Unwritable directory. */
+  assert_int_not_equal(io_create(&h, "/nonexistent-dir/x.h5", 1, &e), 0);
+  assert_non_null(strstr(e.msg, "/nonexistent-dir/x.h5"));
+}
+
+static void test_foreign_and_truncated(void **st) {
+  (void)st;
+  char p[128], q[128];
+  NsError e;
+  path_in(p, sizeof p, "text.h5");
+  FILE *f = fopen(p, "w");
+  fputs("not hdf5\n", f);
+  fclose(f);
+  assert_true(io_open_read(p, &e) < 0);
+  assert_non_null(strstr(e.msg, "not an HDF5 file"));
+  /* A real output cut in half. */
+  path_in(q, sizeof q, "full.h5");
+  NsH5 h;
+  assert_int_equal(io_create(&h, q, 0, &e), 0);
+  double big[4096] = {0};
+  io_attr_str(h.file, "/scene", "scene.name", "t");
+  io_write_f64(h.file, "/fields/0/V", big, 4096, "mV");
+  assert_int_equal(io_commit(&h, &e), 0);
+  assert_int_equal(truncate(q, 2000), 0);
+  hid_t r = io_open_read(q, &e);
+  if (r >= 0) {
+    double *v;
+    size_t n;
+    int rc = io_read_f64(r, "/fields/0/V", &v, &n);
+    H5Fclose(r);
+    if (rc == 0) free(v);
+    assert_int_not_equal(rc, 0); /* if it opens at all, the data cannot be read */
+  } else {
+    assert_true(strstr(e.msg, "truncated") || strstr(e.msg, "corrupt"));
+  }
+  assert_true(io_open_read("/nonexistent.h5", &e) < 0);
+}
+
+static void test_scene_round_trip_through_file(void **st) {
+  (void)st;
+  Scene s, back;
+  NsError e;
+  scene_defaults(&s);
+  assert_int_equal(scene_set(&s, "bundle.diameter_um=1.23456789", &e), 0);
+  char p[128];
+  path_in(p, sizeof p, "scene.h5");
+  NsH5 h;
+  assert_int_equal(io_create(&h, p, 0, &e), 0);
+  assert_int_equal(output_write_scene(h.file, &s), 0);
+  Geometry g;
+  assert_int_equal(geometry_create(&g, &s, &e), 0);
+  assert_int_equal(output_write_geometry(h.file, &g), 0);
+  NsSummary sum;
+  summary_init(&sum, g.bundle.nfibre);
+  output_geometry_summary(&sum, &g);
+  assert_int_equal(output_write_summary(h.file, &sum), 0);
+  assert_int_equal(io_commit(&h, &e), 0);
+  hid_t f = io_open_read(p, &e);
+  assert_true(f >= 0);
+  static char ini[1 << 16];
+  assert_int_equal(io_read_attr_str(f, "/scene", "ini", ini, sizeof ini), 0);
+  scene_defaults(&back);
+  assert_int_equal(scene_load_string(&back, ini, &e), 0);
+  assert_true(back.bundle.diameter_um == 1.23456789);
+  double *area;
+  size_t n;
+  assert_int_equal(io_read_f64(f, "/patches/area", &area, &n), 0);
+  assert_int_equal(n, (size_t)g.patches.n);
+  assert_memory_equal(area, g.patches.area, n * sizeof(double));
+  free(area);
+  char cols[1024];
+  assert_int_equal(io_read_attr_str(f, "/summary", "columns", cols, sizeof cols), 0);
+  assert_non_null(strstr(cols, "exact_area_um2"));
+  H5Fclose(f);
+  summary_free(&sum);
+  geometry_destroy(&g);
+}
+
+static void test_index_helper(void **st) {
+  (void)st;
+  Grid g;
+  assert_int_equal(grid_create_uniform(&g, 3, 1.0, 4, 2.0, 5, 3.0), 0);
+  ptrdiff_t c = 0;
+  for (int k = 0; k < 5; k++)
+    for (int j = 0; j < 4; j++)
+      for (int i = 0; i < 3; i++, c++) {
+        assert_int_equal(grid_cell_index(3, 4, i, j, k), c);
+        int a, b, d;
+        grid_cell_ijk(&g, c, &a, &b, &d);
+        assert_true(a == i && b == j && d == k);
+      }
+  assert_int_equal(grid_node_index(3, 4, 3, 4, 5), g.nnode - 1);
+  assert_true(g.uniform);
+  assert_close(g.hy[2], 0.5, 1e-15);
+  grid_destroy(&g);
+  double bad[3] = {0, 1, 1};
+  double ok[2] = {0, 1};
+  assert_int_not_equal(grid_create(&g, 2, bad, 1, ok, 1, ok), 0);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_commit_abort_force),
+      cmocka_unit_test(test_foreign_and_truncated),
+      cmocka_unit_test(test_scene_round_trip_through_file),
+      cmocka_unit_test(test_index_helper),
+  };
+  return cmocka_run_group_tests(tests, setup, teardown);
+}
