@@ -6,7 +6,9 @@ SANITIZE ?= 0
 PROFILE  ?= 0
 # ---------------------------------------------------------------------------------------
 
-CC      ?= gcc
+ifeq ($(origin CC),default)
+  CC = gcc
+endif
 PYTHON  ?= /usr/bin/python3
 THREADS ?= 2
 
