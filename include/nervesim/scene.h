@@ -50,8 +50,46 @@ typedef struct {
     double pressure_kPa, stretch_percent, on_ms, off_ms, ramp_ms;
   } load;
   struct {
+    int enabled;
+    double temperature_C;
+    double gNa_mS_cm2, gK_mS_cm2, gL_mS_cm2, cm_uF_cm2;
+    double E_Na_mV, E_K_mV, E_L_mV;
+    double AC, LS_mV;
+    NsList traumatised_fibres; /* fibre numbers (1-based); empty = every fibre */
+    double eps_max, strain_exponent;
+    int k_shift;
+    double prescribed_strain, prescribed_plastic_strain;
+    double vdc_alpha_per_V2;
+    double theta_ka_mV, theta_Va_mV;
+    int myelin_lamellae;
+  } membrane;
+  struct {
+    double Ri_ohm_cm;
+    int ends;     /* NsCableEnds */
+    int ephaptic;
+    double rho_e_ohm_cm;
+    int method;   /* auto|explicit|rkl2 */
+    int rkl2_stages;
+  } cable;
+  struct {
+    int enabled;
+    int kind;     /* gaussian|point */
+    int fibre;    /* 1-based */
+    double centre_fraction, width_fraction, amplitude_uA_cm2;
+    NsList start_ms;
+    double duration_ms;
+    double point_z_fraction, point_nA;
+  } stimulus;
+  struct {
+    double dt_us;
+    int gate_scheme; /* rl|fe|rl2 */
+    int fast_kernels;
+  } numerics;
+  struct {
     double probe_interval_ms, snapshot_interval_ms;
     int xdmf;
+    NsList probe_fibres;
+    double probe_z_fraction;
   } output;
 } Scene;
 
