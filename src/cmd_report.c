@@ -46,16 +46,24 @@ static int report_summary(hid_t f, const char *path, int csv) {
     }
     rows = len;
   }
-  printf(csv ? "scene" : "%-16s", csv ? "" : "scene");
-  for (int c = 0; c < n; c++) printf(csv ? ",%s" : " %14.14s", names[c]);
-  printf("\n");
-  for (size_t r = 0; r < rows; r++) {
-    printf(csv ? "%s" : "%-16s", scene);
-    for (int c = 0; c < n; c++) {
-      if (csv) printf(",");
-      print_value(data[c][r], csv);
-    }
+  if (csv) {
+    printf("scene");
+    for (int c = 0; c < n; c++) printf(",%s", names[c]);
     printf("\n");
+    for (size_t r = 0; r < rows; r++) {
+      printf("%s", scene);
+      for (int c = 0; c < n; c++) printf(",%.10g", data[c][r]);
+      printf("\n");
+    }
+  } else { /* transposed: one line per column, one field per fibre, fits any terminal */
+    printf("%-22s", scene);
+    for (size_t r = 0; r < rows; r++) printf(" %12s%zu", "row ", r + 1);
+    printf("\n");
+    for (int c = 0; c < n; c++) {
+      printf("%-22s", names[c]);
+      for (size_t r = 0; r < rows; r++) printf(" %13.6g", data[c][r]);
+      printf("\n");
+    }
   }
   for (int c = 0; c < n; c++) free(data[c]);
   return 0;
