@@ -67,7 +67,7 @@ TEST_BIN := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC))
 BENCH_SRC:= $(wildcard perf/bench_*.c)
 BENCH_BIN:= $(patsubst perf/%.c,$(BUILD)/perf/%,$(BENCH_SRC))
 
-.PHONY: all check verify bench run deps format clean tidy info depcheck docs
+.PHONY: all check verify bench run deps format clean tidy info depcheck docs fuzz
 .SECONDARY:
 
 all: depcheck $(BIN)
@@ -102,6 +102,7 @@ check: depcheck $(BIN) $(TEST_BIN)
 # Slow verification (by hand): fine-resolution convergence, reference comparisons.
 verify: depcheck $(BIN) $(TEST_BIN)
 	@OMP_NUM_THREADS=$(THREADS) BUILD=$(BUILD) PYTHON=$(PYTHON) NS_VERIFY=1 bash tests/run.sh $(TEST_BIN)
+	$(MAKE) fuzz FUZZ_SECONDS=$(FUZZ_SECONDS)
 
 bench: depcheck $(BIN) $(BENCH_BIN)
 	@BUILD=$(BUILD) PYTHON=$(PYTHON) bash perf/run.sh $(BENCH_BIN)
@@ -117,6 +118,18 @@ deps:
 	@if [ "$$(id -u)" = 0 ]; then \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(DEBIAN_PKGS); \
 	else echo "run as root, or: sudo apt-get install -y $(DEBIAN_PKGS)"; fi
+
+# Coverage-guided fuzzing of the scene parser and geometry (clang + libFuzzer, ASan, UBSan).
+# Crashes land in build/fuzz/ and become tests/bad_scenes or tests/fuzz/corpus entries.
+FUZZ_SECONDS ?= 60
+FUZZ_SRC = tests/fuzz/fuzz_scene.c src/scene.c src/scene_keys.c src/geometry.c \
+           src/geometry_mesh.c src/grid.c src/common.c
+fuzz:
+	@mkdir -p build/fuzz/corpus
+	clang -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -g -O1 -Iinclude \
+	  -fsanitize=fuzzer,address,undefined $(FUZZ_SRC) -linih -lm -o build/fuzz/fuzz_scene
+	cd build/fuzz && ./fuzz_scene -max_total_time=$(FUZZ_SECONDS) -max_len=4096 \
+	  -timeout=10 corpus ../../tests/fuzz/corpus
 
 # Regenerate the README's scene key reference from the schema (tests check they agree).
 docs: $(BIN)

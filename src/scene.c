@@ -26,8 +26,9 @@ static const void *cfield(const Scene *s, const NsKey *k) { return (const char *
 /* ---- suggestions ---------------------------------------------------------------------- */
 
 static size_t edit_distance(const char *a, const char *b) {
-  size_t la = strlen(a), lb = strlen(b);
-  if (la > 63 || lb > 63) return 99;
+  size_t la = strlen(a), lb = strlen(b); /* compare at most 63 characters of each */
+  if (la > 63) la = 63;
+  if (lb > 63) lb = 63;
   size_t d[64][64];
   for (size_t i = 0; i <= la; i++) d[i][0] = i;
   for (size_t j = 0; j <= lb; j++) d[0][j] = j;
@@ -286,8 +287,8 @@ static int scene_ini_handler(void *user, const char *section, const char *name, 
               sug ? sug : "", sug ? "]?" : "");
     } else {
       const NsKey *sug = closest_key(section, name);
-      err_set(c->err, "%sunknown key '%s' in [%s]; did you mean %s.%s?", where, name, section,
-              sug->section, sug->key);
+      err_set(c->err, "%sunknown key '%.80s' in [%s]; did you mean %s.%s?", where, name, section,
+              sug ? sug->section : "?", sug ? sug->key : "?");
     }
     return 0;
   }
@@ -423,8 +424,8 @@ int scene_set(Scene *s, const char *assignment, NsError *err) {
               closest_section(section));
     } else {
       const NsKey *sug = closest_key(section, key);
-      err_set(err, "--set %s.%s: unknown key; did you mean %s.%s?", section, key, sug->section,
-              sug->key);
+      err_set(err, "--set %s.%.80s: unknown key; did you mean %s.%s?", section, key,
+              sug ? sug->section : "?", sug ? sug->key : "?");
     }
     return -1;
   }
