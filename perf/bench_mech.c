@@ -1,0 +1,127 @@
+/* Mechanics throughput: one relaxation sweep = hex8 force kernel (no state write) + node update,
+ * per cell ("element-step"), for the elastic and the plastic (every cell returns) paths, 1 and
+ * 2 threads, median of 9 repeats. Also the force kernel alone. Roofline fraction: the bytes an
+ * element-step must move (counted below) at the measured rate over a STREAM triad measured
+ * with the same thread count. verified = optimised kernel matches the reference kernel to
+ * 1e-12 and two runs are bit-identical.
+ * CSV: kernel,threads,items_per_s,ns_per_item,roofline_fraction,verified */
+#include <math.h>
+#include <omp.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "nervesim/grid.h"
+#include "nervesim/mech.h"
+
+#define REPS 9
+
+static double now(void) {
+  struct timespec t;
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return t.tv_sec + 1e-9 * t.tv_nsec;
+}
+
+static int cmp(const void *a, const void *b) {
+  double x = *(const double *)a, y = *(const double *)b;
+  return (x > y) - (x < y);
+}
+
+static double triad(int threads) {
+  const ptrdiff_t n = 1 << 23;
+  double *a = ns_alloc_double(n), *b = ns_alloc_double(n), *c = ns_alloc_double(n), t[REPS];
+  omp_set_num_threads(threads);
+#pragma omp parallel for default(none) shared(a, b, c) schedule(static)
+  for (ptrdiff_t i = 0; i < n; i++) a[i] = 0, b[i] = 1, c[i] = 2;
+  for (int r = 0; r < REPS; r++) {
+    double t0 = now();
+#pragma omp parallel for default(none) shared(a, b, c) schedule(static)
+    for (ptrdiff_t i = 0; i < n; i++) a[i] = b[i] + 3.0 * c[i];
+    t[r] = now() - t0;
+  }
+  qsort(t, REPS, sizeof *t, cmp);
+  ns_free(a), ns_free(b), ns_free(c);
+  return 24.0 * n / t[REPS / 2];
+}
+
+/* Bytes per element-step (cells ~ nodes): kernel reads u, u_n (24+24), sig_n (48), ep_n (8),
+ * r read+write (48); update reads minv (8), mask (1), r (24), rprev rw (48), v rw (48), u rw (48). */
+static const double BYTES_SWEEP = 24 + 24 + 48 + 8 + 48 + 8 + 1 + 24 + 48 + 48 + 48;
+static const double BYTES_KERNEL = 24 + 24 + 48 + 8 + 48;
+
+int main(int argc, char **argv) {
+  int nx = 64, ny = 64, nz = 32;
+  if (argc > 1) nx = ny = atoi(argv[1]), nz = nx / 2;
+  Grid g;
+  grid_create_uniform(&g, nx, 10e-6, ny, 10e-6, nz, 20e-6);
+  printf("# bench_mech: grid %dx%dx%d = %td cells\n", nx, ny, nz, g.ncell);
+  printf("kernel,threads,items_per_s,ns_per_item,roofline_fraction,verified\n");
+  for (int plastic = 0; plastic < 2; plastic++) {
+    MechParams p;
+    mech_params_default(&p);
+    if (!plastic)
+      for (int r = 0; r < 3; r++) p.mat[r].npts = 0;
+    MechState st;
+    if (mech_create(&st, &g, &p, NULL)) return 1;
+    /* committed state: plastic -> at yield under axial stress, so every trial returns */
+    for (ptrdiff_t c = 0; c < st.ncell; c++) st.sig_n[2 * st.cs + c] = plastic ? 0.25e9 : 0.1e9;
+    for (ptrdiff_t n = 0; n < st.nnode; n++) {
+      int i = (int)(n % (nx + 1)), k = (int)(n / ((ptrdiff_t)(nx + 1) * (ny + 1)));
+      st.u[2 * st.ns + n] = 1e-3 * k * 20e-6 / nz + 1e-9 * sin(0.1 * i);
+      st.minv[n] = 1e-3;
+    }
+    MechHexArgs a;
+    memset(&a, 0, sizeof a);
+    a.nx = nx, a.ny = ny, a.nz = nz, a.hx = g.hx, a.hy = g.hy, a.hz = g.hz, a.ns = st.ns, a.cs = st.cs;
+    a.u = st.u, a.u_n = st.u_n, a.sig_n = st.sig_n, a.ep_n = st.ep_n, a.be_n = st.be_n;
+    a.mat = st.matk, a.hg_kappa = 0.05, a.layer_sums = st.layer_sums, a.r = st.r;
+    MechRelaxArgs ra = {st.nnode, st.ns, st.minv, st.bc, st.r, st.rprev, st.v, st.u, NULL,
+                        0.99, 1.0, 0.0, 0.0, st.rpart};
+    /* verification: against the reference kernel, and bit-identical repeat */
+    double *rref = ns_alloc_double(3 * st.ns), *r2 = ns_alloc_double(3 * st.ns);
+    MechHexSums hs;
+    a.r = rref;
+    mech_hex8_forces_ref(&a, &hs);
+    a.r = st.r;
+    mech_hex8_forces(&a, &hs);
+    ptrdiff_t npl = hs.nplastic;
+    double fm = 0, df = 0;
+    for (ptrdiff_t i = 0; i < 3 * st.ns; i++) fm = fmax(fm, fabs(rref[i])), df = fmax(df, fabs(rref[i] - st.r[i]));
+    memcpy(r2, st.r, 3 * st.ns * sizeof(double));
+    mech_hex8_forces(&a, &hs);
+    int verified = df <= 1e-12 * fm && !memcmp(r2, st.r, 3 * st.ns * sizeof(double));
+    printf("# %s: %td of %td cells return; kernel vs reference %.1e; verified %d\n",
+           plastic ? "plastic" : "elastic", npl, st.ncell, df / fm, verified);
+    for (int th = 1; th <= 2; th++) {
+      double bw = triad(th);
+      omp_set_num_threads(th);
+      double tk[REPS], ts[REPS];
+      const int sweeps = 10;
+      for (int r = 0; r < REPS; r++) {
+        double t0 = now();
+        for (int s = 0; s < sweeps; s++) mech_hex8_forces(&a, &hs);
+        tk[r] = (now() - t0) / sweeps;
+        t0 = now();
+        for (int s = 0; s < sweeps; s++) {
+          MechRelaxSums rs;
+          mech_hex8_forces(&a, &hs);
+          mech_relax_update(&ra, &rs);
+        }
+        ts[r] = (now() - t0) / sweeps;
+      }
+      qsort(tk, REPS, sizeof *tk, cmp);
+      qsort(ts, REPS, sizeof *ts, cmp);
+      double ik = st.ncell / tk[REPS / 2], is = st.ncell / ts[REPS / 2];
+      const char *nm = plastic ? "mech_sweep_plastic" : "mech_sweep_elastic";
+      const char *nk = plastic ? "mech_hex8_plastic" : "mech_hex8_elastic";
+      printf("%s,%d,%.4g,%.4g,%.3f,%d\n", nm, th, is, 1e9 / is, is * BYTES_SWEEP / bw, verified);
+      printf("%s,%d,%.4g,%.4g,%.3f,%d\n", nk, th, ik, 1e9 / ik, ik * BYTES_KERNEL / bw, verified);
+      printf("# triad %d thread(s): %.2f GB/s\n", th, bw / 1e9);
+    }
+    ns_free(rref), ns_free(r2);
+    mech_destroy(&st);
+  }
+  grid_destroy(&g);
+  return 0;
+}

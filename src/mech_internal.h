@@ -1,0 +1,21 @@
+/* Private helpers shared by src/mech.c, src/mech_dyn.c and src/mech_out.c. */
+#pragma once
+
+#include "nervesim/mech.h"
+
+void mech_hex_args(const MechState *st, MechHexArgs *a, int flags);
+void mech_internal_setup_bc(MechState *st);
+void mech_internal_physical_mass(MechState *st);
+/* Follower pressure (lam * pressure) and the dead release force into f at the surface nodes. */
+void mech_internal_external_forces(const MechState *st, double lam, double *f);
+/* Work of external and support forces from the committed to the current state (trapezoid). */
+double mech_internal_boundary_work(const MechState *st);
+double mech_internal_force_scale(MechState *st);
+double mech_internal_initial_damping(const MechState *st);
+int mech_internal_eig_nonzero(const MechState *st);
+double mech_internal_eig_changed(const MechState *st);
+/* Switch the driven end to a dead force equal to its support force in r (N). */
+void mech_internal_release(MechState *st);
+void mech_internal_history_append(MechState *st, double t_s, double iterations);
+void mech_internal_history_free(MechHistory *h);
+int mech_internal_dynamic_run(MechState *st, double t_end, MechSolveInfo *info);

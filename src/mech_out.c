@@ -1,0 +1,215 @@
+/* Mechanics outputs: per-cell and per-patch strain sampling, energies, history, reactions,
+ * and the stable-step report. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "mech_internal.h"
+
+void mech_cell_F(const MechState *st, ptrdiff_t c, double F[9]) {
+  const Grid *g = st->g;
+  int i, j, k;
+  grid_cell_ijk(g, c, &i, &j, &k);
+  const double h[3] = {g->hx[i], g->hy[j], g->hz[k]};
+  for (int q = 0; q < 9; q++) F[q] = (q % 4 == 0);
+  for (int l = 0; l < 8; l++) {
+    int a = l & 1, b = (l >> 1) & 1, d = l >> 2;
+    ptrdiff_t n = grid_node_index(g->nx, g->ny, i + a, j + b, k + d);
+    const double s[3] = {2 * a - 1, 2 * b - 1, 2 * d - 1};
+    for (int r = 0; r < 3; r++)
+      for (int X = 0; X < 3; X++) F[3 * r + X] += st->u[r * st->ns + n] * s[X] / (4 * h[X]);
+  }
+}
+
+int mech_sample_patches(const MechState *st, ptrdiff_t np, const ptrdiff_t *cell,
+                        const double *normal, double *eps_log, double *areal, double *axial,
+                        double *ep) {
+  for (ptrdiff_t p = 0; p < np; p++) {
+    ptrdiff_t c = cell[p];
+    if (c < 0 || c >= st->ncell) return NS_ERR_INPUT;
+    double F[9];
+    mech_cell_F(st, c, F);
+    if (eps_log) {  /* principal Hencky strains of b = F F^T */
+      double b[6] = {F[0] * F[0] + F[1] * F[1] + F[2] * F[2], F[3] * F[3] + F[4] * F[4] + F[5] * F[5],
+                     F[6] * F[6] + F[7] * F[7] + F[8] * F[8], F[3] * F[6] + F[4] * F[7] + F[5] * F[8],
+                     F[0] * F[6] + F[1] * F[7] + F[2] * F[8], F[0] * F[3] + F[1] * F[4] + F[2] * F[5]};
+      double w[3], V[9];
+      mech_sym3_eig(b, w, V);
+      for (int a = 0; a < 3; a++) w[a] = 0.5 * log(w[a]);
+      for (int a = 0; a < 2; a++)  /* sort descending */
+        for (int q = 0; q < 2 - a; q++)
+          if (w[q] < w[q + 1]) {
+            double t = w[q];
+            w[q] = w[q + 1];
+            w[q + 1] = t;
+          }
+      for (int a = 0; a < 3; a++) eps_log[3 * p + a] = w[a];
+    }
+    if (areal) {  /* Nanson: da/dA = J |F^-T N| = |cof(F) N| */
+      const double *N = normal + 3 * p;
+      double C[9] = {F[4] * F[8] - F[5] * F[7], F[5] * F[6] - F[3] * F[8], F[3] * F[7] - F[4] * F[6],
+                     F[2] * F[7] - F[1] * F[8], F[0] * F[8] - F[2] * F[6], F[1] * F[6] - F[0] * F[7],
+                     F[1] * F[5] - F[2] * F[4], F[2] * F[3] - F[0] * F[5], F[0] * F[4] - F[1] * F[3]};
+      double nn = sqrt(N[0] * N[0] + N[1] * N[1] + N[2] * N[2]), a2 = 0;
+      for (int r = 0; r < 3; r++) {
+        double t = (C[3 * r] * N[0] + C[3 * r + 1] * N[1] + C[3 * r + 2] * N[2]) / nn;
+        a2 += t * t;
+      }
+      areal[p] = sqrt(a2) - 1.0;
+    }
+    if (axial) axial[p] = sqrt(F[2] * F[2] + F[5] * F[5] + F[8] * F[8]) - 1.0;
+    if (ep) ep[p] = st->ep_n[c];
+  }
+  return NS_OK;
+}
+
+void mech_cell_outputs(const MechState *st, double *ep, double *vm) {
+  for (ptrdiff_t c = 0; c < st->ncell; c++) {
+    if (ep) ep[c] = st->ep_n[c];
+    if (vm) {
+      double s[6];
+      for (int q = 0; q < 6; q++) s[q] = st->sig_n[q * st->cs + c];
+      vm[c] = mech_von_mises(s);
+    }
+  }
+}
+
+void mech_energies(const MechState *st, MechEnergies *e) {
+  *e = st->en;
+  e->balance = e->external - (e->internal + e->hourglass + e->kinetic + e->viscous);
+}
+
+double mech_reaction_z0(const MechState *st) {
+  double R = 0.0;
+  for (ptrdiff_t b = 0; b < st->nbnd; b++) {
+    ptrdiff_t n = st->bnd[b];
+    if (n < (ptrdiff_t)(st->g->nx + 1) * (st->g->ny + 1) && (st->bc[n] & 4u))
+      R += st->r_n[2 * st->ns + n] - st->fext_n[2 * st->ns + n];
+  }
+  return R;
+}
+
+double mech_top_displacement(const MechState *st) {
+  const Grid *g = st->g;
+  double s = 0.0;
+  for (int j = 0; j <= g->ny; j++)
+    for (int i = 0; i <= g->nx; i++) s += st->u[2 * st->ns + grid_node_index(g->nx, g->ny, i, j, g->nz)];
+  return s / ((g->nx + 1) * (g->ny + 1));
+}
+
+static int grow(double **a, ptrdiff_t n, ptrdiff_t cap) {
+  double *t = realloc(*a, (size_t)cap * sizeof(double));
+  if (!t) return 0;
+  (void)n;
+  *a = t;
+  return 1;
+}
+
+void mech_internal_history_append(MechState *st, double t_s, double iterations) {
+  MechHistory *h = &st->hist;
+  double **cols[] = {&h->time_s, &h->applied_displacement_m, &h->pressure_Pa, &h->reaction_force_N,
+                     &h->iterations, &h->e_internal_J, &h->e_elastic_J, &h->e_plastic_J,
+                     &h->e_kinetic_J, &h->e_hourglass_J, &h->e_viscous_J, &h->w_external_J,
+                     &h->e_balance_J};
+  const int ncol = sizeof cols / sizeof *cols;
+  if (h->n == h->cap) {
+    ptrdiff_t cap = h->cap ? 2 * h->cap : 256;
+    for (int q = 0; q < ncol; q++)
+      if (!grow(cols[q], h->n, cap)) return;
+    h->cap = cap;
+  }
+  MechEnergies e;
+  mech_energies(st, &e);
+  double v[] = {t_s, mech_top_displacement(st), st->lambda_n * st->p.load.pressure_Pa,
+                mech_reaction_z0(st), iterations, e.internal, e.elastic, e.plastic, e.kinetic,
+                e.hourglass, e.viscous, e.external, e.balance};
+  for (int q = 0; q < ncol; q++) (*cols[q])[h->n] = v[q];
+  h->n++;
+  double f = mech_internal_force_scale(st);  /* remember the largest force of the history */
+  if (f > st->fref_max) st->fref_max = f;
+}
+
+void mech_internal_history_free(MechHistory *h) {
+  double *cols[] = {h->time_s, h->applied_displacement_m, h->pressure_Pa, h->reaction_force_N,
+                    h->iterations, h->e_internal_J, h->e_elastic_J, h->e_plastic_J,
+                    h->e_kinetic_J, h->e_hourglass_J, h->e_viscous_J, h->w_external_J,
+                    h->e_balance_J};
+  for (size_t q = 0; q < sizeof cols / sizeof *cols; q++) free(cols[q]);
+  memset(h, 0, sizeof *h);
+}
+
+int mech_stable_step_report(MechState *st, double t_end_s, double ns_per_cell_step,
+                            MechStepReport *rep) {
+  memset(rep, 0, sizeof *rep);
+  MechHexArgs a;
+  MechHexSums hs;
+  mech_hex_args(st, &a, MECH_K_DT);
+  a.r = st->rprev;  /* scratch: the forces are not wanted */
+  a.rho_cell = NULL;
+  mech_hex8_forces(&a, &hs);
+  rep->dt_element_s = hs.dt_min;
+  rep->dt_cell = hs.dt_cell;
+  const double b1 = st->p.bv_lin;
+  rep->dt_bulkvisc_factor = sqrt(1 + b1 * b1) - b1;
+  double lim = hs.dt_min * rep->dt_bulkvisc_factor;
+  if (st->p.mass_scale_dt_s > 0) {
+    a.rho_cell = st->rho_cell;
+    mech_hex8_forces(&a, &hs);
+    rep->dt_massscaled_s = hs.dt_min * rep->dt_bulkvisc_factor;
+    lim = rep->dt_massscaled_s;
+    double m0 = 0, m1 = 0;
+    const Grid *g = st->g;
+    for (ptrdiff_t c = 0; c < st->ncell; c++) {
+      int i, j, k;
+      grid_cell_ijk(g, c, &i, &j, &k);
+      double V0 = g->hx[i] * g->hy[j] * g->hz[k];
+      m0 += st->matk[st->region[c]].rho * V0;
+      m1 += st->rho_cell[c] * V0;
+    }
+    rep->added_mass_fraction = m1 / m0 - 1.0;
+  }
+  rep->dt_chosen_s = st->p.dt_fixed_s > 0 ? st->p.dt_fixed_s : st->p.dt_safety * lim;
+  rep->dt_refused = st->p.dt_fixed_s > lim && !st->p.allow_unstable;
+  /* quasi-static: the fictitious masses make the pseudo step 1 stable by construction */
+  rep->qs_pseudo_dt = 1.0;
+  mech_hex_args(st, &a, 0);
+  mech_hex8_gershgorin(&a, st->diag);
+  double ratio = 0;
+  const double s = st->p.qs_mass_safety * 0.25;
+  for (ptrdiff_t n = 0; n < st->nnode; n++) {
+    double m = st->p.mode == MECH_QUASISTATIC && st->minv[n] > 0 && st->have_prev_inc
+                   ? 1.0 / st->minv[n] : s * st->diag[n];
+    ratio = fmax(ratio, 0.25 * st->diag[n] / m);
+  }
+  rep->qs_gershgorin_ratio = ratio;
+  const MechMatK *m = &st->matk[0];
+  double E = m->mu * (3 * m->lam + 2 * m->mu) / (m->lam + m->mu);
+  rep->cd_over_cbar = sqrt((m->lam + 2 * m->mu) / E);
+  rep->cells_along_load = st->g->nz;
+  rep->qs_est_iterations = rep->cd_over_cbar * st->g->nz * log(1.0 / st->p.qs_tol_force);
+  double left = t_end_s - st->time_s;
+  rep->est_steps = left > 0 ? left / rep->dt_chosen_s : 0;
+  rep->ns_per_cell_step = ns_per_cell_step;
+  double units = st->p.mode == MECH_DYNAMIC ? rep->est_steps : rep->qs_est_iterations;
+  rep->est_cost_s = units * (double)st->ncell * ns_per_cell_step * 1e-9;
+  return NS_OK;
+}
+
+void mech_report_print(FILE *f, const MechStepReport *r, MechMode mode) {
+  fprintf(f, "mechanics stable-step report (%s mode)\n", mode == MECH_DYNAMIC ? "dynamic" : "quasistatic");
+  fprintf(f, "  element limit l/c_d           %.4g s (cell %td)\n", r->dt_element_s, r->dt_cell);
+  fprintf(f, "  bulk-viscosity factor         %.4f\n", r->dt_bulkvisc_factor);
+  if (r->dt_massscaled_s > 0)
+    fprintf(f, "  mass-scaled limit             %.4g s (added mass %.3g %%)\n", r->dt_massscaled_s,
+            100 * r->added_mass_fraction);
+  fprintf(f, "  dynamic step chosen           %.4g s%s\n", r->dt_chosen_s,
+          r->dt_refused ? "  ** ABOVE THE LIMIT: refused **" : "");
+  fprintf(f, "  relaxation pseudo step        %.3g (Gershgorin ratio %.3f <= 1)\n", r->qs_pseudo_dt,
+          r->qs_gershgorin_ratio);
+  fprintf(f, "  c_d/c_bar, cells along z      %.3f, %.0f\n", r->cd_over_cbar, r->cells_along_load);
+  fprintf(f, "  est. sweeps per solve         %.0f  (DESIGN 2: (c_d/c_bar)(L/h)ln(1/tol))\n",
+          r->qs_est_iterations);
+  if (mode == MECH_DYNAMIC) fprintf(f, "  est. steps to end             %.4g\n", r->est_steps);
+  fprintf(f, "  est. cost                     %.3g s at %.0f ns per cell-step\n", r->est_cost_s,
+          r->ns_per_cell_step);
+}

@@ -1,0 +1,118 @@
+/* Mechanics coupling inputs and outputs: eigenstrain, sleeping / re-solve on eigenstrain change,
+ * per-patch strain sampling, per-cell snapshots, history, mass-scaled stable-step report. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdio.h>
+
+#include <cmocka.h>
+
+#include "test_mech_util.h"
+
+typedef struct {
+  Grid g;
+  MechState st;
+} Fix;
+
+static void unmake(Fix *f) {
+  mech_destroy(&f->st);
+  grid_destroy(&f->g);
+}
+
+/* A uniform through-thickness eigenstrain eps* e_z (x) e_z on a free block (only the default
+ * supports) gives ezz = eps*, no stress; then the solver sleeps until the eigenstrain changes. */
+static void test_eigenstrain_and_sleep(void **s) {
+  (void)s;
+  MechParams p;
+  mech_params_default(&p);
+  p.load.on_s = 0;
+  Fix f;
+  assert_int_equal(grid_create_uniform(&f.g, 3, 1e-6, 3, 1e-6, 6, 2e-6), NS_OK);
+  assert_int_equal(mech_create(&f.st, &f.g, &p, NULL), NS_OK);
+  MechState *st = &f.st;
+  MechSolveInfo si;
+  assert_int_equal(mech_advance(st, 1e-3, &si), NS_OK);
+  assert_true(si.asleep);  /* no load, no eigenstrain: nothing to do */
+  const double es = -2e-3;
+  for (ptrdiff_t c = 0; c < st->ncell; c++) st->eig[2 * st->cs + c] = es;
+  int rc = mech_advance(st, 2e-3, &si);
+  if (rc) printf("  %s\n", st->errmsg);
+  assert_int_equal(rc, NS_OK);
+  assert_false(si.asleep);
+  double ezz = mech_top_displacement(st) / 2e-6, smax = 0;
+  for (ptrdiff_t i = 0; i < 6 * st->cs; i++) smax = fmax(smax, fabs(st->sig_n[i]));
+  printf("  eigenstrain %.1e: ezz %.6e, max |stress| %.2e Pa, %ld sweeps\n", es, ezz, smax, si.iterations);
+  assert_true(fabs(log1p(ezz) / es - 1) < 1e-4);  /* eigenstrain acts as a rate (log) strain */
+  assert_true(smax < 1e-3 * 1e9 * fabs(es));
+  assert_int_equal(mech_advance(st, 3e-3, &si), NS_OK);
+  assert_true(si.asleep && si.iterations == 0);
+  for (ptrdiff_t c = 0; c < st->ncell; c++) st->eig[2 * st->cs + c] = es + 1e-9;  /* below eig_tol */
+  assert_int_equal(mech_advance(st, 4e-3, &si), NS_OK);
+  assert_true(si.asleep);
+  assert_true(st->hist.n >= 1 && isfinite(st->hist.e_internal_J[st->hist.n - 1]));
+  unmake(&f);
+}
+
+static void test_patch_sampling(void **s) {
+  (void)s;
+  MechParams p;
+  mech_params_default(&p);
+  Fix f;
+  assert_int_equal(grid_create_uniform(&f.g, 2, 1e-6, 2, 1e-6, 2, 1e-6), NS_OK);
+  assert_int_equal(mech_create(&f.st, &f.g, &p, NULL), NS_OK);
+  const double A[9] = {1.3, 0, 0, 0, 0.8, 0, 0, 0, 1.2};
+  tm_set_affine(&f.st, A);
+  mech_evaluate(&f.st, 1);
+  const ptrdiff_t cell[3] = {0, 3, 7};
+  const double nrm[9] = {-1, 0, 0, 0, 2, 0, 0.6, 0.8, 0};  /* x, y (unnormalised), oblique */
+  double e[9], ar[3], ax[3], ep[3];
+  assert_int_equal(mech_sample_patches(&f.st, 3, cell, nrm, e, ar, ax, ep), NS_OK);
+  assert_true(fabs(e[0] - log(1.3)) < 1e-12 && fabs(e[1] - log(1.2)) < 1e-12 && fabs(e[2] - log(0.8)) < 1e-12);
+  assert_true(fabs(ar[0] - (0.8 * 1.2 - 1)) < 1e-12 && fabs(ar[1] - (1.3 * 1.2 - 1)) < 1e-12);
+  /* oblique N = (0.6, 0.8, 0): J |F^-T N| */
+  double J = 1.3 * 0.8 * 1.2, a3 = J * sqrt(pow(0.6 / 1.3, 2) + pow(0.8 / 0.8, 2));
+  assert_true(fabs(ar[2] - (a3 - 1)) < 1e-12);
+  assert_true(fabs(ax[0] - 0.2) < 1e-12 && ep[0] > 0.0);
+  double *epc = malloc(sizeof(double) * (size_t)f.st.ncell), *vm = malloc(sizeof(double) * (size_t)f.st.ncell);
+  mech_cell_outputs(&f.st, epc, vm);
+  double sv[6];
+  for (int q = 0; q < 6; q++) sv[q] = f.st.sig_n[q * f.st.cs];
+  assert_true(fabs(vm[0] - mech_von_mises(sv)) < 1e-6 && vm[0] > 0.2e9);  /* beyond yield */
+  assert_true(epc[0] > 0);
+  printf("  patches: eps_log %.4f %.4f %.4f, areal %.4f %.4f %.4f, axial %.3f; vm %.3f GPa, ep %.4f\n",
+         e[0], e[1], e[2], ar[0], ar[1], ar[2], ax[0], vm[0] / 1e9, epc[0]);
+  free(epc), free(vm);
+  unmake(&f);
+}
+
+/* Graded grid with a 3 nm cell: selective mass scaling raises its element step to the target. */
+static void test_mass_scaling_report(void **s) {
+  (void)s;
+  double z[6] = {0, 1e-6, 1.003e-6, 2e-6, 3e-6, 4e-6};
+  Fix f;
+  double xy[3] = {0, 0.5e-6, 1e-6};
+  assert_int_equal(grid_create(&f.g, 2, xy, 2, xy, 5, z), NS_OK);
+  MechParams p;
+  mech_params_default(&p);
+  p.mode = MECH_DYNAMIC;
+  p.mass_scale_dt_s = 2e-11;
+  assert_int_equal(mech_create(&f.st, &f.g, &p, NULL), NS_OK);
+  MechStepReport r;
+  mech_stable_step_report(&f.st, 1e-9, 50, &r);
+  mech_report_print(stdout, &r, MECH_DYNAMIC);
+  assert_true(r.dt_element_s < 1e-12);                 /* the 3 nm cell */
+  assert_true(r.dt_massscaled_s >= 0.99 * 2e-11 * r.dt_bulkvisc_factor);
+  assert_true(r.added_mass_fraction > 0);
+  MechSolveInfo si;
+  f.st.p.load.stretch = 0;
+  assert_int_equal(mech_advance(&f.st, 1e-9, &si), NS_OK);  /* runs at the scaled step */
+  assert_true(f.st.dt_s > 0.5 * 2e-11);
+  unmake(&f);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {cmocka_unit_test(test_eigenstrain_and_sleep),
+                                     cmocka_unit_test(test_patch_sampling),
+                                     cmocka_unit_test(test_mass_scaling_report)};
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}

@@ -1,0 +1,57 @@
+/* Shared helpers for the mechanics tests (header-only, static). */
+#pragma once
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "nervesim/grid.h"
+#include "nervesim/mech.h"
+
+/* Graded axis: n cells over [0, L] with geometric growth ratio q (q = 1 uniform). */
+static inline void tm_axis(double *x, int n, double L, double q) {
+  double s = 0, h = 1;
+  for (int i = 0; i < n; i++, h *= q) s += h;
+  x[0] = 0;
+  h = L / s;
+  for (int i = 0; i < n; i++, h *= q) x[i + 1] = x[i] + h;
+  x[n] = L;
+}
+
+static inline void tm_node_xyz(const Grid *g, ptrdiff_t n, double X[3]) {
+  ptrdiff_t nx1 = g->nx + 1, ny1 = g->ny + 1;
+  int i = (int)(n % nx1), j = (int)((n / nx1) % ny1), k = (int)(n / (nx1 * ny1));
+  X[0] = g->xn[i];
+  X[1] = g->yn[j];
+  X[2] = g->zn[k];
+}
+
+/* u = (A - I) X at every node. */
+static inline void tm_set_affine(MechState *st, const double A[9]) {
+  for (ptrdiff_t n = 0; n < st->nnode; n++) {
+    double X[3];
+    tm_node_xyz(st->g, n, X);
+    for (int r = 0; r < 3; r++)
+      st->u[r * st->ns + n] = (A[3 * r] - (r == 0)) * X[0] + (A[3 * r + 1] - (r == 1)) * X[1] +
+                              (A[3 * r + 2] - (r == 2)) * X[2];
+  }
+}
+
+static inline void tm_rot_x(double th, double R[9]) {
+  double c = cos(th), s = sin(th);
+  double M[9] = {1, 0, 0, 0, c, -s, 0, s, c};
+  memcpy(R, M, sizeof M);
+}
+
+static inline void tm_mul(const double *A, const double *B, double *C) {
+  for (int i = 0; i < 3; i++)
+    for (int j = 0; j < 3; j++) {
+      double s = 0;
+      for (int k = 0; k < 3; k++) s += A[3 * i + k] * B[3 * k + j];
+      C[3 * i + j] = s;
+    }
+}
+
+static inline double tm_cell_sig(const MechState *st, ptrdiff_t c, int comp) {
+  return st->sig_n[comp * st->cs + c];
+}
