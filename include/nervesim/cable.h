@@ -1,0 +1,184 @@
+/* nervesim cable: one intracellular node per grid z-slice per fibre, axial diffusion of the
+ * transmembrane potential, explicit and RKL2 super-time-stepping, optional ephaptic coupling
+ * through a shared extracellular line (N+1 cable bundle). DESIGN §2-§3; physics.md (c), (e).
+ *
+ * Units (HH "electrophysiology" units, consistent without factors):
+ *   V mV, t ms, length cm, area cm^2, C uF, g mS, I uA (uF mV/ms = mS mV = uA), charge nC.
+ *   Inputs say their unit in the name (hz_m from the grid in metres, radius_um, ri_ohm_cm ...);
+ *   conversions happen once, in cable_create.
+ *
+ * Equation per node i (fibre f, slice k), C_i dV_i/dt = sum_faces g (V_nb - V_i)
+ *   - gd_i (V_i - v_bc) + src_i,   src_i = I_stim,i - I_ion,i  (uA, net inward current).
+ * Operator splitting with the membrane: the membrane kernel updates gates and gives I_ion per
+ * patch; cable_kernel_gather() sums patch current densities x areas per node (CSR offsets of
+ * patches sorted by (fibre, slice), as geometry's Patches.slice_start) into src; cable_step()
+ * then advances V over the membrane step with src frozen. A membrane that updates V itself
+ * passes src = NULL and the cable does pure diffusion.
+ *
+ * Storage: fields are nf rows of ld = ns_pad(n) doubles (row f = fibre f, node k at f*ld+k);
+ * faces are nf rows of ldf = ns_pad(n+1): face k lies between node k-1 and k, faces 0 and n
+ * are the cable ends (conductance 0 when sealed, the half-slice conductance to v_bc when
+ * clamped: a Dirichlet end at the end face). */
+#pragma once
+
+#include <stddef.h>
+
+#include "nervesim/common.h"
+#include "nervesim/scene.h"
+
+typedef enum { CABLE_END_SEALED = 0, CABLE_END_CLAMPED = 1 } CableEnd;
+typedef enum { CABLE_AUTO = 0, CABLE_EXPLICIT = 1, CABLE_RKL2 = 2 } CableMethod;
+
+/* Inputs. Every per-node array is nf*n, row-major (fibre f, slice k at f*n+k), NULL = default. */
+typedef struct {
+  int nf, n;                 /* fibres, nodes per fibre (= grid nz) */
+  const double *hz_m;        /* n slice lengths (m), e.g. Grid.hz; required */
+  const double *radius_um;   /* fibre radius per node (um) */
+  double radius_default_um;
+  const double *ri_ohm_cm;   /* axoplasm resistivity per node */
+  double ri_default_ohm_cm;  /* 35.4 Ohm cm, HH squid (physics.md c) */
+  const double *area_cm2;    /* membrane area per node (sum of the slice's patches) */
+                             /* NULL: lateral cylinder 2 pi a hz */
+  const double *cm_uF_cm2;   /* capacitance per area per node (node vs internode) */
+  double cm_default_uF_cm2;  /* 1 uF/cm^2 */
+  const double *gm_mS_cm2;   /* linear membrane conductance per area to v_rest; NULL: none */
+                             /* (passive tests, passive internodes) */
+  double v_rest_mV;          /* clamped-end value and reversal of gm */
+  CableEnd end0, end1;       /* z = 0 and z = L ends */
+  int ephaptic;              /* 1: N+1 model, shared extracellular line */
+  double ecm_area_cm2;       /* extracellular cross-section (ephaptic) */
+  double rho_e_ohm_cm;       /* extracellular resistivity (ephaptic) */
+  int rkl2_stages;           /* 0: choose per step from dt/dt_expl; > 0: fixed (>= needed;
+                                CABLE_AUTO then always uses RKL2) */
+} CableConfig;
+
+/* The discrete operator, as the kernels see it. */
+typedef struct {
+  int nf, n;
+  ptrdiff_t ld, ldf;
+  const double *gf;    /* nf*ldf face conductances (mS), harmonic mean of the half-slices */
+  const double *invc;  /* nf*ld 1/C (1/uF) */
+  const double *gd;    /* nf*ld diagonal conductance to v_bc (mS) or NULL */
+  const double *alpha; /* ldf ephaptic factor 1/(g_e + sum_f g_f) per face (1/mS), 0 at the
+                          ends; NULL = grounded ECM (fibres independent) */
+  double v_bc;         /* mV */
+} CableOp;
+
+typedef struct {
+  CableOp op;
+  int nf, n;
+  ptrdiff_t ld, ldf;
+  double *gf, *cap, *invc, *gd, *alpha, *ge; /* owned coefficient arrays (gd, alpha, ge may be NULL) */
+  double *area;        /* nf*ld membrane area (cm^2) */
+  double *hz, *zc;     /* n slice lengths and centres (cm), z = 0 at the first node face */
+  double length_cm;
+  double dt_expl;      /* explicit (forward Euler) limit, ms: 2 / max_i sum_j |L_ij| / C_i */
+  int crit_fibre, crit_node;  /* where the limit is attained */
+  int rkl2_stages;     /* fixed stage count or 0 */
+  double *work[4];     /* RKL2 buffers (nf*ld each) */
+  double *halo;        /* in-place explicit step: block-edge values */
+} Cable;
+
+typedef struct {
+  int method;          /* CABLE_EXPLICIT or CABLE_RKL2, what was run */
+  int stages;          /* 1 for explicit */
+  double dt_expl_ms, dt_ms;
+} CableStepInfo;
+
+void cable_config_default(CableConfig *cfg);
+int cable_create(Cable *c, const CableConfig *cfg, NsError *err);
+void cable_destroy(Cable *c);
+/* A zeroed field of nf*ld doubles, free with ns_free. */
+double *cable_alloc_field(const Cable *c);
+void cable_fill_rest(const Cable *c, double *v, double v_mV);
+
+/* NS_OK when dt_ms <= dt_expl; otherwise NS_ERR_NUMERIC and a message with the limit, the
+ * requested step and the critical node. */
+int cable_check_dt(const Cable *c, double dt_ms, NsError *err);
+/* Smallest s >= 2 with dt <= dt_expl (s^2 + s - 2)/4 (RKL2 bound, Meyer et al. 2014). */
+int cable_rkl2_stages(double dt_ms, double dt_expl_ms);
+/* RKL2 coefficients of stage j (1 <= j <= s); mu, nu, mut, gt as Meyer et al. 2014. */
+void cable_rkl2_coeffs(int s, int j, double *mu, double *nu, double *mut, double *gt);
+
+/* Advance v (nf*ld, in place) by dt_ms with src (nf*ld uA, may be NULL) frozen.
+ * CABLE_EXPLICIT refuses dt > dt_expl; CABLE_RKL2 always super-steps; CABLE_AUTO picks
+ * explicit when dt <= dt_expl. NS_ERR_NUMERIC also when a non-finite value appears. */
+int cable_step(Cable *c, double *v, const double *src, double dt_ms, CableMethod m,
+               CableStepInfo *info, NsError *err);
+
+/* One line for the start-up report: limit, where, the step's method and stage count. */
+void cable_report(const Cable *c, double dt_ms, char *buf, size_t len);
+
+/* Diagnostics. Charge on the membranes sum_i C_i V_i (nC), all fibres or one (fibre >= 0). */
+double cable_charge(const Cable *c, const double *v, int fibre);
+/* Ephaptic extracellular potential phi_e (mV, n values; phi_e = 0 at node 0) from V. */
+void cable_phi_e(const Cable *c, const double *v, double *phi_e);
+
+/* ---- stimulus (src/cable_stim.c), physics.md (e) ------------------------------------- */
+#define CABLE_MAX_PULSES 16
+typedef enum { CABLE_STIM_GAUSSIAN = 0, CABLE_STIM_POINT = 1 } CableStimKind;
+typedef struct { double start_ms, duration_ms; } CablePulse;
+typedef struct {
+  CableStimKind kind;
+  int fibre;                       /* 0-based; fibre #3 is 2 */
+  double centre_um, width_um;      /* Gaussian centre along z and sigma */
+  double amp_uA_cm2;               /* Gaussian peak current density (inward, depolarising) */
+  int node;                        /* point injection: node index along the fibre */
+  double amp_nA;                   /* point injection current */
+  int npulse;
+  CablePulse pulse[CABLE_MAX_PULSES];
+} CableStimSpec;
+typedef struct {
+  CableStimSpec spec;
+  double *profile;                 /* n values: uA per node at full amplitude */
+  int k0, k1;                      /* nodes [k0, k1) with a nonzero profile */
+} CableStim;
+
+int cable_stim_create(CableStim *s, const Cable *c, const CableStimSpec *spec, NsError *err);
+void cable_stim_destroy(CableStim *s);
+/* Fraction of [t, t + dt) covered by pulses (overlapping pulses add): 0 = nothing to do. */
+double cable_stim_duty(const CableStimSpec *spec, double t_ms, double dt_ms);
+/* The step-averaged stimulus on [t, t+dt) into i_stim (nf*ld, uA): returns 0 and leaves
+ * i_stim untouched when no pulse is on (the caller skips it), else zeroes and fills it, 1.
+ * nstim <= 64. The stimulus is a transmembrane (inward) current: in the ephaptic model it
+ * leaves the shared extracellular line where it enters the fibre. */
+int cable_stim_fill(const Cable *c, const CableStim *stims, int nstim, double t_ms,
+                    double dt_ms, double *i_stim);
+
+/* ---- conduction velocity (src/cable_stim.c) ------------------------------------------ */
+/* First rising crossing of level in a sampled trace, linear interpolation: 1 found, else 0. */
+int cable_crossing_time(int nt, const double *t_ms, const double *v_mV, double level_mV,
+                        double *t_cross_ms);
+/* (z2 - z1)/(t2 - t1) in m/s from cm and ms. */
+double cable_cv_m_s(double z1_cm, double t1_ms, double z2_cm, double t2_ms);
+/* Online detector at two nodes (nearest to frac1, frac2 of the length, e.g. 0.25, 0.75). */
+typedef struct {
+  int fibre, node[2], have[2], started;
+  double z_cm[2], level, t_prev, v_prev[2], t_cross[2];
+} CableCvProbe;
+void cable_cv_probe_init(CableCvProbe *p, const Cable *c, int fibre, double level_mV,
+                         double frac1, double frac2);
+void cable_cv_probe_update(CableCvProbe *p, const Cable *c, double t_ms, const double *v);
+/* 1 and the velocity (m/s) once both nodes crossed, else 0. */
+int cable_cv_probe_result(const CableCvProbe *p, double *cv_m_s);
+
+/* ---- kernels (kernels/cable_diffusion.c): pure, OpenMP inside, no allocation ---------- */
+/* Each returns the number of non-finite values written (0 = fine). */
+/* Forward Euler in place: v += dt C^-1 (L v + src). halo: scratch of cable_halo_len(op). */
+ptrdiff_t cable_kernel_fe(const CableOp *op, const double *src, double dt, double *v,
+                          double *halo);
+ptrdiff_t cable_halo_len(const CableOp *op);
+/* my0 = M(y0), y1 = y0 + mut1_dt my0: RKL2 stage 1. */
+ptrdiff_t cable_kernel_rkl2_first(const CableOp *op, const double *src, double mut1_dt,
+                                  const double *y0, double *my0, double *y1);
+/* out = mu yj1 + nu yj2 + (1-mu-nu) y0 + mut_dt M(yj1) + gt_dt my0 (RKL2 stage j >= 2).
+ * out may alias y0 or yj2 (element-wise use), never yj1. */
+ptrdiff_t cable_kernel_rkl2_stage(const CableOp *op, const double *src, double mu, double nu,
+                                  double mut_dt, double gt_dt, const double *yj1,
+                                  const double *yj2, const double *y0, const double *my0,
+                                  double *out);
+/* src[f*ld+k] = (i_stim ? i_stim[f*ld+k] : 0) - sum_{p in slice_start[f*n+k] ..} j[p] area[p]
+ * (patch densities uA/cm^2 outward, areas cm^2; fixed summation order, patch order). */
+void cable_kernel_gather(const CableOp *op, const ptrdiff_t *slice_start,
+                         const double *area_cm2, const double *j_uA_cm2,
+                         const double *i_stim, double *src);
