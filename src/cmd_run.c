@@ -105,6 +105,11 @@ int cmd_run(int argc, char **argv) {
     return cli_exit_code(rc);
   }
   ns_timer_stop(&timers, tg);
+  if ((rc = sim_check(&s, &g, &err))) {
+    fprintf(stderr, "nervesim: %s\n", err.msg);
+    geometry_destroy(&g);
+    return cli_exit_code(rc);
+  }
   if (!quiet) sim_describe(stdout, &s, &g);
   NsH5 h;
   if (io_create(&h, out, force, &err)) {

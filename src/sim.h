@@ -11,6 +11,8 @@ typedef struct {
   NsTimers *timers;
 } SimOptions;
 
+/* Checks that need the geometry, before any output is created. */
+int sim_check(const Scene *s, const Geometry *g, NsError *err);
 /* Runs the scene's time loop, writes /probes, /fields and /mechanics into out and adds the
  * physics columns of the summary. Returns an NsStatus; err says when, where and why. */
 int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const SimOptions *o,

@@ -43,14 +43,14 @@ PYEOF
 then ok info_json_fields; else bad info_json_fields "$(cat "$T/err")"; fi
 
 # run, report, no temporary left behind, refusal to overwrite.
-if "$NS" run "$ROOT/scenes/default.ini" -o "$T/d.h5" --quiet && [ -f "$T/d.h5" ] && [ ! -e "$T/d.h5.tmp" ] \
+if "$NS" run "$ROOT/scenes/default.ini" --set scene.t_end_ms=2 -o "$T/d.h5" --quiet && [ -f "$T/d.h5" ] && [ ! -e "$T/d.h5.tmp" ] \
    && [ -f "$T/d.xdmf" ]; then ok run_writes_file_and_sidecar; else bad run_writes_file_and_sidecar "no file"; fi
 rows=$("$NS" report "$T/d.h5" --csv | tail -n +2 | wc -l)
 [ "$rows" -eq 4 ] && ok report_csv_rows || bad report_csv_rows "got $rows rows"
 "$NS" report "$T/d.h5" --csv | head -1 | grep -q '^scene,fibre,' && ok report_csv_header || bad report_csv_header "header"
 msg=$("$NS" report "$T/d.h5" --trace nosuch 2>&1) && bad report_missing_trace "exit 0" || ok report_missing_trace
 sum1=$(md5sum <"$T/d.h5")
-msg=$("$NS" run "$ROOT/scenes/default.ini" -o "$T/d.h5" --quiet 2>&1); rc=$?
+msg=$("$NS" run "$ROOT/scenes/default.ini" --set scene.t_end_ms=2 -o "$T/d.h5" --quiet 2>&1); rc=$?
 [ $rc -ne 0 ] && grep -q -- "--force" <<<"$msg" && [ "$(md5sum <"$T/d.h5")" = "$sum1" ] \
   && ok no_overwrite_without_force || bad no_overwrite_without_force "rc=$rc"
 echo "garbage" >"$T/g.h5"

@@ -1,0 +1,519 @@
+/* The electrical side of a scene: membrane patches (HH with strain-dependent channels) on
+ * every cut cell, one cable per fibre along z, the stimulus, probes, spikes and conduction
+ * velocity. Operator splitting per membrane step dt: gates and ionic currents at frozen V
+ * (membrane kernel), then the cable advances V over dt with the currents frozen (explicit or
+ * RKL2). Patches of one slice share the slice's V (the cross-section is isopotential: its
+ * radial time constant is nanoseconds, DESIGN §2); each keeps its own gates and strain. */
+#include "sim_electric.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "nervesim/cable.h"
+#include "nervesim/common.h"
+
+enum { Q_T, Q_V, Q_M, Q_H, Q_N, Q_THETA, Q_ENA, Q_EK, NQ };
+static const char *QNAME[NQ] = {"time_ms", "V_mV", "m", "h", "n", "theta_mV", "E_Na_mV", "E_K_mV"};
+static const char *QUNIT[NQ] = {"ms", "mV", "1", "1", "1", "mV", "mV", "mV"};
+#define SPIKE_CAP 256
+
+struct Elec {
+  const Geometry *g;
+  MembraneParams mp;
+  MembraneState ms;
+  MembraneGates scheme;
+  int fast, method, nz;
+  Cable cable;
+  CableStim stim;
+  int have_stim;
+  double dt, alpha_mV2, t_end;
+  double *v, *src, *istim, *cap0; /* nf*ld */
+  double *v_patch, *area_cm2;     /* per patch */
+  int nprobe, *probe_fibre, *probe_node, nsamp, cap;
+  double *samples, *v_prev;       /* [probe][NQ][cap] */
+  MembraneSpikeDetector *spk;
+  double *spike_times;            /* [probe][SPIKE_CAP] */
+  CableCvProbe *cv;
+  long steps;
+};
+
+static void err_set(NsError *err, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void err_set(NsError *err, const char *fmt, ...) {
+  va_list ap;
+  va_start(ap, fmt);
+  vsnprintf(err->msg, sizeof err->msg, fmt, ap);
+  va_end(ap);
+}
+
+MembraneState *elec_membrane(Elec *e) { return &e->ms; }
+double elec_dt_ms(const Elec *e) { return e->dt; }
+
+static int list_has(const NsList *l, int v) {
+  for (int i = 0; i < l->n; i++)
+    if ((int)l->v[i] == v) return 1;
+  return 0;
+}
+
+int elec_check(const Scene *s, const Geometry *g, NsError *err) {
+  int nf = g->bundle.nfibre;
+  if (s->stimulus.enabled && s->stimulus.fibre > nf) {
+    err_set(err, "[stimulus] fibre = %d but the bundle has %d fibres", s->stimulus.fibre, nf);
+    return NS_ERR_INPUT;
+  }
+  const NsList *lists[2] = {&s->membrane.traumatised_fibres, &s->output.probe_fibres};
+  const char *names[2] = {"[membrane] traumatised_fibres", "[output] probe_fibres"};
+  for (int l = 0; l < 2; l++)
+    for (int i = 0; i < lists[l]->n; i++) {
+      double v = lists[l]->v[i];
+      if (v != floor(v) || v < 1 || v > nf) {
+        err_set(err, "%s: entry %g is not a fibre number in 1..%d", names[l], v, nf);
+        return NS_ERR_INPUT;
+      }
+    }
+  if (s->numerics.dt_us * 1e-3 > s->scene.t_end_ms) {
+    err_set(err, "[numerics] dt_us = %g is longer than the run ([scene] t_end_ms = %g)",
+            s->numerics.dt_us, s->scene.t_end_ms);
+    return NS_ERR_INPUT;
+  }
+  return NS_OK;
+}
+
+static void membrane_params_from_scene(MembraneParams *p, const Scene *s) {
+  membrane_params_default(p);
+  p->E_Na0_mV = s->membrane.E_Na_mV;
+  p->E_K0_mV = s->membrane.E_K_mV;
+  p->E_L_mV = s->membrane.E_L_mV;
+  p->temperature_C = s->membrane.temperature_C;
+  p->LS_mV = s->membrane.LS_mV;
+  p->eps_max = s->membrane.eps_max;
+  p->strain_exp = s->membrane.strain_exponent;
+  p->k_shift = s->membrane.k_shift;
+  p->vdc_alpha_per_V2 = s->membrane.vdc_alpha_per_V2;
+  p->theta_ka_mV = s->membrane.theta_ka_mV;
+  p->theta_Va_mV = s->membrane.theta_Va_mV;
+  membrane_params_update(p);
+}
+
+/* Per-patch channel densities: active membrane on nodes (and everywhere when unmyelinated),
+ * the passive axolemma + myelin series at internodes, mixed by the patch's node fraction
+ * (exact, since the whole slice shares one V). */
+static int patch_parameters(Elec *e, const Scene *s, NsError *err) {
+  const Geometry *g = e->g;
+  const Patches *p = &g->patches;
+  for (int f = 0; f < g->bundle.nfibre; f++) {
+    double giNa = 0, giK = 0, giL = 0, ci = 0;
+    if (g->bundle.myelinated) {
+      MembraneMyelin my;
+      membrane_myelin_default(&my);
+      my.axon_diameter_um = (g->bundle.diameter[f] - 2 * g->bundle.membrane_thickness) * 1e6;
+      my.axolemma_thickness_nm = g->bundle.membrane_thickness * 1e9;
+      my.axolemma_C_uF_cm2 = s->membrane.cm_uF_cm2;
+      my.n_lamellae = s->membrane.myelin_lamellae;
+      if (membrane_internode_series(&my, &giL, &ci)) {
+        err_set(err, "membrane: invalid myelin parameters for fibre #%d", f + 1);
+        return NS_ERR_INPUT;
+      }
+    }
+    int traum = s->membrane.AC > 0 &&
+                (s->membrane.traumatised_fibres.n == 0 || list_has(&s->membrane.traumatised_fibres, f + 1));
+    for (ptrdiff_t i = p->slice_start[(ptrdiff_t)f * e->nz]; i < p->slice_start[(ptrdiff_t)(f + 1) * e->nz]; i++) {
+      double w = g->bundle.myelinated ? p->node_fraction[i] : 1.0;
+      e->ms.gNa[i] = w * s->membrane.gNa_mS_cm2 + (1 - w) * giNa;
+      e->ms.gK[i] = w * s->membrane.gK_mS_cm2 + (1 - w) * giK;
+      e->ms.gL[i] = w * s->membrane.gL_mS_cm2 + (1 - w) * giL;
+      e->ms.cm[i] = w * s->membrane.cm_uF_cm2 + (1 - w) * ci;
+      e->ms.ac[i] = traum ? s->membrane.AC : 0.0;
+      e->ms.eps[i] = s->membrane.prescribed_strain;
+      e->ms.eps_pl[i] = s->membrane.prescribed_plastic_strain;
+      e->area_cm2[i] = p->area[i] * 1e4;
+    }
+  }
+  return NS_OK;
+}
+
+/* Area-weighted slice values: channel densities, gates, reversal potentials. */
+typedef struct {
+  double gNa, gK, gL, cm, m, h, n, ENa, EK, ac, eps, eps_pl, area;
+} SliceMean;
+
+static SliceMean slice_mean(const Elec *e, int f, int k) {
+  const Patches *p = &e->g->patches;
+  const MembraneState *ms = &e->ms;
+  SliceMean r = {0};
+  for (ptrdiff_t i = p->slice_start[(ptrdiff_t)f * e->nz + k]; i < p->slice_start[(ptrdiff_t)f * e->nz + k + 1]; i++) {
+    double a = e->area_cm2[i];
+    MembraneStrainEffect se = membrane_strain_law(&e->mp, ms->eps[i], ms->eps_pl[i]);
+    r.gNa += a * ms->gNa[i], r.gK += a * ms->gK[i], r.gL += a * ms->gL[i], r.cm += a * ms->cm[i];
+    r.m += a * ms->m[i], r.h += a * ms->h[i], r.n += a * ms->nk[i];
+    r.ENa += a * se.E_Na_mV, r.EK += a * se.E_K_mV, r.ac += a * ms->ac[i];
+    r.eps += a * ms->eps[i], r.eps_pl += a * ms->eps_pl[i], r.area += a;
+  }
+  if (r.area > 0) {
+    double inv = 1.0 / r.area;
+    r.gNa *= inv, r.gK *= inv, r.gL *= inv, r.cm *= inv, r.m *= inv, r.h *= inv, r.n *= inv;
+    r.ENa *= inv, r.EK *= inv, r.ac *= inv, r.eps *= inv, r.eps_pl *= inv;
+  }
+  return r;
+}
+
+static int cable_from_geometry(Cable *c, const Scene *s, const Geometry *g, const double *cm_node,
+                               const double *area_node, NsError *err) {
+  int nf = g->bundle.nfibre, nz = g->grid.nz;
+  CableConfig cfg;
+  cable_config_default(&cfg);
+  double *radius = malloc((size_t)nf * nz * sizeof(double));
+  if (!radius) return NS_ERR_MEMORY;
+  for (int f = 0; f < nf; f++)
+    for (int k = 0; k < nz; k++) /* the axoplasm inside the membrane */
+      radius[f * nz + k] = (g->bundle.diameter[f] / 2 - g->bundle.membrane_thickness) * 1e6;
+  cfg.nf = nf, cfg.n = nz, cfg.hz_m = g->grid.hz, cfg.radius_um = radius;
+  cfg.ri_default_ohm_cm = s->cable.Ri_ohm_cm;
+  cfg.area_cm2 = area_node, cfg.cm_uF_cm2 = cm_node;
+  cfg.end0 = cfg.end1 = s->cable.ends ? CABLE_END_CLAMPED : CABLE_END_SEALED;
+  cfg.v_rest_mV = -64.996; /* clamped ends: HH rest (physics.md f 1) */
+  cfg.ephaptic = s->cable.ephaptic;
+  double ecm = g->bundle.box_x * g->bundle.box_y;
+  for (int f = 0; f < nf; f++) ecm -= M_PI * g->bundle.diameter[f] * g->bundle.diameter[f] / 4;
+  cfg.ecm_area_cm2 = ecm * 1e4;
+  cfg.rho_e_ohm_cm = s->cable.rho_e_ohm_cm;
+  cfg.rkl2_stages = s->cable.rkl2_stages;
+  int rc = cable_create(c, &cfg, err);
+  free(radius);
+  return rc;
+}
+
+/* Node capacitance per area and membrane area from the slice's patches. */
+static int node_membrane(const Elec *e, double **cm_node, double **area_node) {
+  int nf = e->g->bundle.nfibre, nz = e->nz;
+  *cm_node = malloc((size_t)nf * nz * sizeof(double));
+  *area_node = malloc((size_t)nf * nz * sizeof(double));
+  if (!*cm_node || !*area_node) return NS_ERR_MEMORY;
+  for (int f = 0; f < nf; f++)
+    for (int k = 0; k < nz; k++) {
+      SliceMean sm = slice_mean(e, f, k);
+      (*cm_node)[f * nz + k] = sm.cm;
+      (*area_node)[f * nz + k] = sm.area;
+    }
+  return NS_OK;
+}
+
+static int setup_probes(Elec *e, const Scene *s) {
+  int nf = e->g->bundle.nfibre;
+  e->nprobe = s->output.probe_fibres.n ? s->output.probe_fibres.n : nf;
+  e->probe_fibre = calloc((size_t)e->nprobe, sizeof(int));
+  e->probe_node = calloc((size_t)e->nprobe, sizeof(int));
+  e->cap = (int)(s->scene.t_end_ms / s->output.probe_interval_ms) + 3;
+  e->samples = calloc((size_t)e->nprobe * NQ * e->cap, sizeof(double));
+  e->v_prev = calloc((size_t)e->nprobe, sizeof(double));
+  e->spk = calloc((size_t)e->nprobe, sizeof *e->spk);
+  e->spike_times = calloc((size_t)e->nprobe * SPIKE_CAP, sizeof(double));
+  e->cv = calloc((size_t)nf, sizeof *e->cv);
+  if (!e->probe_fibre || !e->probe_node || !e->samples || !e->v_prev || !e->spk ||
+      !e->spike_times || !e->cv)
+    return NS_ERR_MEMORY;
+  int k = (int)(s->output.probe_z_fraction * e->nz);
+  if (k >= e->nz) k = e->nz - 1;
+  for (int i = 0; i < e->nprobe; i++) {
+    e->probe_fibre[i] = s->output.probe_fibres.n ? (int)s->output.probe_fibres.v[i] - 1 : i;
+    e->probe_node[i] = k;
+    membrane_spike_init(&e->spk[i], e->spike_times + (ptrdiff_t)i * SPIKE_CAP, SPIKE_CAP);
+    e->v_prev[i] = e->v[e->probe_fibre[i] * e->cable.ld + k];
+  }
+  for (int f = 0; f < nf; f++) cable_cv_probe_init(&e->cv[f], &e->cable, f, 0.0, 0.25, 0.75);
+  return NS_OK;
+}
+
+static int setup_stimulus(Elec *e, const Scene *s, NsError *err) {
+  if (!s->stimulus.enabled || s->stimulus.start_ms.n == 0) return NS_OK;
+  CableStimSpec sp;
+  memset(&sp, 0, sizeof sp);
+  double L_um = e->g->bundle.length * 1e6;
+  sp.kind = s->stimulus.kind ? CABLE_STIM_POINT : CABLE_STIM_GAUSSIAN;
+  sp.fibre = s->stimulus.fibre - 1;
+  sp.centre_um = s->stimulus.centre_fraction * L_um;
+  sp.width_um = s->stimulus.width_fraction * L_um;
+  sp.amp_uA_cm2 = s->stimulus.amplitude_uA_cm2;
+  sp.node = (int)(s->stimulus.point_z_fraction * e->nz);
+  if (sp.node >= e->nz) sp.node = e->nz - 1;
+  sp.amp_nA = s->stimulus.point_nA;
+  sp.npulse = s->stimulus.start_ms.n < CABLE_MAX_PULSES ? s->stimulus.start_ms.n : CABLE_MAX_PULSES;
+  for (int i = 0; i < sp.npulse; i++)
+    sp.pulse[i] = (CablePulse){s->stimulus.start_ms.v[i], s->stimulus.duration_ms};
+  int rc = cable_stim_create(&e->stim, &e->cable, &sp, err);
+  e->have_stim = rc == NS_OK;
+  return rc;
+}
+
+int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
+  Elec *e = calloc(1, sizeof *e);
+  *out = e;
+  if (!e) return NS_ERR_MEMORY;
+  e->g = g;
+  e->nz = g->grid.nz;
+  e->dt = s->numerics.dt_us * 1e-3;
+  e->t_end = s->scene.t_end_ms;
+  e->scheme = (MembraneGates)s->numerics.gate_scheme;
+  e->fast = s->numerics.fast_kernels;
+  e->method = s->cable.method;
+  membrane_params_from_scene(&e->mp, s);
+  e->alpha_mV2 = e->mp.alpha_per_mV2;
+  ptrdiff_t np = g->patches.n;
+  int rc = membrane_state_create(&e->ms, np, s->membrane.AC > 0);
+  if (rc) return err_set(err, "membrane: out of memory for %td patches", np), rc;
+  e->v_patch = ns_alloc_double(np);
+  e->area_cm2 = ns_alloc_double(np);
+  if (!e->v_patch || !e->area_cm2) return NS_ERR_MEMORY;
+  if ((rc = patch_parameters(e, s, err))) return rc;
+  double *cm_node = NULL, *area_node = NULL;
+  rc = node_membrane(e, &cm_node, &area_node);
+  if (!rc) rc = cable_from_geometry(&e->cable, s, g, cm_node, area_node, err);
+  free(cm_node);
+  free(area_node);
+  if (rc) return rc;
+  ptrdiff_t nn = (ptrdiff_t)e->cable.nf * e->cable.ld;
+  e->v = ns_alloc_double(nn), e->src = ns_alloc_double(nn);
+  e->istim = ns_alloc_double(nn), e->cap0 = ns_alloc_double(nn);
+  if (!e->v || !e->src || !e->istim || !e->cap0) return NS_ERR_MEMORY;
+  memcpy(e->cap0, e->cable.cap, (size_t)nn * sizeof(double));
+  /* Each node starts at the resting potential of its own slice's membrane. */
+  for (int f = 0; f < e->cable.nf; f++)
+    for (int k = 0; k < e->nz; k++) {
+      SliceMean sm = slice_mean(e, f, k);
+      double vr = membrane_rest_potential(&e->mp, sm.gNa, sm.gK, sm.gL, sm.ac, sm.eps, sm.eps_pl);
+      if (!isfinite(vr)) {
+        err_set(err, "membrane: fibre #%d slice %d has no stable resting potential in "
+                "[-150, 60] mV (check E_*_mV, conductances and the prescribed strain)", f + 1, k);
+        return NS_ERR_INPUT;
+      }
+      e->v[f * e->cable.ld + k] = vr;
+    }
+  for (ptrdiff_t i = 0; i < np; i++)
+    e->v_patch[i] = e->v[g->patches.fibre[i] * e->cable.ld + g->patches.k[i]];
+  membrane_state_set_steady(&e->ms, &e->mp, e->v_patch);
+  if ((rc = setup_stimulus(e, s, err))) return rc;
+  if (e->method == CABLE_EXPLICIT && (rc = cable_check_dt(&e->cable, e->dt, err))) return rc;
+  return setup_probes(e, s);
+}
+
+void elec_destroy(Elec *e) {
+  if (!e) return;
+  membrane_state_destroy(&e->ms);
+  cable_destroy(&e->cable);
+  if (e->have_stim) cable_stim_destroy(&e->stim);
+  ns_free(e->v), ns_free(e->src), ns_free(e->istim), ns_free(e->cap0);
+  ns_free(e->v_patch), ns_free(e->area_cm2);
+  free(e->probe_fibre), free(e->probe_node), free(e->samples), free(e->v_prev);
+  free(e->spk), free(e->spike_times), free(e->cv);
+  free(e);
+}
+
+static void gather_patch_voltage(ptrdiff_t n, const int16_t *restrict fibre,
+                                 const int32_t *restrict k, ptrdiff_t ld,
+                                 const double *restrict v, double *restrict vp) {
+#pragma omp parallel for simd default(none) shared(n, fibre, k, ld, v, vp) schedule(static)
+  for (ptrdiff_t i = 0; i < n; i++) vp[i] = v[fibre[i] * ld + k[i]];
+}
+
+static int membrane_trouble(const Elec *e, double t, NsError *err) {
+  const MembraneState *ms = &e->ms;
+  for (ptrdiff_t i = 0; i < ms->n; i++) {
+    int bad = !isfinite(ms->I[i]) || !(ms->m[i] >= 0 && ms->m[i] <= 1) ||
+              !(ms->h[i] >= 0 && ms->h[i] <= 1) || !(ms->nk[i] >= 0 && ms->nk[i] <= 1);
+    if (!bad) continue;
+    int f = e->g->patches.fibre[i], k = e->g->patches.k[i];
+    err_set(err, "membrane: at t = %.6g ms, patch %td (fibre #%d, slice %d, z = %.4g um): "
+            "I = %g uA/cm^2, m = %g, h = %g, n = %g, V = %g mV; likely cause: a step too long "
+            "for the gate scheme (numerics.dt_us = %g; Rush-Larsen is unconditionally stable) "
+            "or a non-finite input strain", t, i, f + 1, k,
+            1e6 * (e->g->grid.zn[k] + e->g->grid.zn[k + 1]) / 2, ms->I[i], ms->m[i], ms->h[i],
+            ms->nk[i], e->v_patch[i], e->dt * 1e3);
+    return NS_ERR_NUMERIC;
+  }
+  return NS_OK;
+}
+
+int elec_step(Elec *e, double t, NsTimers *tm, NsError *err) {
+  const Patches *p = &e->g->patches;
+  ptrdiff_t ld = e->cable.ld;
+  int tmem = ns_timer_id(tm, "membrane"), tcab = ns_timer_id(tm, "cable");
+  ns_timer_start(tm, tmem);
+  gather_patch_voltage(p->n, p->fibre, p->k, ld, e->v, e->v_patch);
+  int rl2 = e->scheme == MEMBRANE_GATES_RL2;
+  MembraneGates sch = rl2 ? MEMBRANE_GATES_RL : e->scheme;
+  ptrdiff_t bad = membrane_state_step(&e->ms, &e->mp, sch, e->fast, rl2 ? 0.5 * e->dt : e->dt,
+                                      e->v_patch);
+  ns_timer_stop(tm, tmem);
+  if (bad) return membrane_trouble(e, t, err);
+  ns_timer_start(tm, tcab);
+  int on = e->have_stim && cable_stim_fill(&e->cable, &e->stim, 1, t, e->dt, e->istim);
+  cable_kernel_gather(&e->cable.op, p->slice_start, e->area_cm2, e->ms.I, on ? e->istim : NULL,
+                      e->src);
+  if (e->alpha_mV2 > 0) { /* C(V) frozen at the step start (charge form to O(alpha dV^2)) */
+    ptrdiff_t nn = (ptrdiff_t)e->cable.nf * ld;
+    for (ptrdiff_t i = 0; i < nn; i++)
+      e->cable.invc[i] = 1.0 / (e->cap0[i] * (1.0 + e->alpha_mV2 * e->v[i] * e->v[i]));
+  }
+  CableStepInfo info;
+  int rc = cable_step(&e->cable, e->v, e->src, e->dt, (CableMethod)e->method, &info, err);
+  ns_timer_stop(tm, tcab);
+  if (rc) {
+    char m[NS_ERR_MAX];
+    snprintf(m, sizeof m, "%s", err->msg);
+    err_set(err, "at t = %.6g ms: %s", t, m);
+    return rc;
+  }
+  if (rl2) { /* Strang: the second half of the gate step at the new V */
+    ns_timer_start(tm, tmem);
+    gather_patch_voltage(p->n, p->fibre, p->k, ld, e->v, e->v_patch);
+    bad = membrane_state_step(&e->ms, &e->mp, MEMBRANE_GATES_RL, e->fast, 0.5 * e->dt, e->v_patch);
+    ns_timer_stop(tm, tmem);
+    if (bad) return membrane_trouble(e, t + e->dt, err);
+  }
+  e->steps++;
+  return NS_OK;
+}
+
+void elec_observe(Elec *e, double t, int record) {
+  ptrdiff_t ld = e->cable.ld;
+  for (int f = 0; f < e->cable.nf; f++) cable_cv_probe_update(&e->cv[f], &e->cable, t, e->v);
+  for (int i = 0; i < e->nprobe; i++) {
+    int f = e->probe_fibre[i], k = e->probe_node[i];
+    double V = e->v[f * ld + k];
+    SliceMean sm = slice_mean(e, f, k);
+    double theta = membrane_threshold(&e->mp, sm.gNa, sm.gK, sm.gL, sm.h, sm.n, sm.ENa);
+    membrane_spike_update(&e->spk[i], t, V, (V - e->v_prev[i]) / e->dt, theta);
+    e->v_prev[i] = V;
+    if (!record || e->nsamp >= e->cap) continue;
+    double *q = e->samples + (ptrdiff_t)i * NQ * e->cap + e->nsamp;
+    double val[NQ] = {t, V, sm.m, sm.h, sm.n, theta, sm.ENa, sm.EK};
+    for (int j = 0; j < NQ; j++) q[(ptrdiff_t)j * e->cap] = val[j];
+  }
+  if (record && e->nsamp < e->cap) e->nsamp++;
+}
+
+int elec_write(const Elec *e, hid_t out) {
+  char path[256];
+  int rc = 0;
+  for (int i = 0; i < e->nprobe && !rc; i++) {
+    int f = e->probe_fibre[i];
+    for (int j = 0; j < NQ && !rc; j++) {
+      snprintf(path, sizeof path, "/probes/f%d/%s", f + 1, QNAME[j]);
+      rc = io_write_f64(out, path, e->samples + ((ptrdiff_t)i * NQ + j) * e->cap,
+                        (size_t)e->nsamp, QUNIT[j]);
+    }
+    snprintf(path, sizeof path, "/probes/f%d", f + 1);
+    rc |= io_attr_f64(out, path, "fibre", f + 1);
+    rc |= io_attr_f64(out, path, "z_um", 1e6 * e->cable.zc[e->probe_node[i]] / 100.0);
+    int ns = e->spk[i].count < SPIKE_CAP ? e->spk[i].count : SPIKE_CAP;
+    snprintf(path, sizeof path, "/spikes/f%d/onset_ms", f + 1);
+    rc |= io_write_f64(out, path, e->spike_times + (ptrdiff_t)i * SPIKE_CAP, (size_t)ns, "ms");
+  }
+  return rc ? -1 : 0;
+}
+
+int elec_snapshot(const Elec *e, hid_t out, int index, double t_ms) {
+  const Geometry *g = e->g;
+  double *vc = ns_alloc_double(g->grid.ncell);
+  if (!vc) return -1;
+  for (ptrdiff_t c = 0; c < g->grid.ncell; c++) {
+    int k = (int)(c / ((ptrdiff_t)g->grid.nx * g->grid.ny));
+    vc[c] = g->owner[c] >= 0 ? e->v[g->owner[c] * e->cable.ld + k] : 0.0;
+  }
+  char path[128], tt[64];
+  snprintf(path, sizeof path, "/fields/%06d/V_mV", index);
+  int rc = io_write_f64(out, path, vc, (size_t)g->grid.ncell, "mV");
+  snprintf(path, sizeof path, "/fields/%06d", index);
+  snprintf(tt, sizeof tt, "%.9g", t_ms);
+  if (!rc) rc = io_attr_str(out, path, "time_ms_text", tt);
+  ns_free(vc);
+  return rc;
+}
+
+static int cmp_d(const void *a, const void *b) {
+  double x = *(const double *)a, y = *(const double *)b;
+  return (x > y) - (x < y);
+}
+
+/* Median of V over samples with t in [t0, t1): robust to an action potential that fills
+ * less than half of the window. NaN when the window holds no sample. */
+static double window_median(const double *t, const double *v, int n, double t0, double t1) {
+  double *buf = malloc((size_t)(n > 0 ? n : 1) * sizeof(double));
+  int m = 0;
+  for (int i = 0; buf && i < n; i++)
+    if (t[i] >= t0 && t[i] < t1) buf[m++] = v[i];
+  double r = NAN;
+  if (m > 0) {
+    qsort(buf, (size_t)m, sizeof(double), cmp_d);
+    r = m % 2 ? buf[m / 2] : 0.5 * (buf[m / 2 - 1] + buf[m / 2]);
+  }
+  free(buf);
+  return r;
+}
+
+void elec_summary(const Elec *e, const Scene *s, NsSummary *sum) {
+  const char *cols[] = {"spikes", "first_spike_ms", "peak_V_mV", "peak_t_ms", "baseline_pre_mV",
+                        "baseline_load_mV", "baseline_post_mV", "cv_m_s", "fired"};
+  double *c[9];
+  for (int j = 0; j < 9; j++) {
+    c[j] = summary_col(sum, cols[j]);
+    if (!c[j]) return;
+    for (int r = 0; r < sum->nrow; r++) c[j][r] = NAN;
+  }
+  for (int i = 0; i < e->nprobe; i++) {
+    int f = e->probe_fibre[i];
+    const double *t = e->samples + (ptrdiff_t)i * NQ * e->cap;
+    const double *v = t + (ptrdiff_t)Q_V * e->cap;
+    int imax = 0;
+    for (int j = 1; j < e->nsamp; j++)
+      if (v[j] > v[imax]) imax = j;
+    c[0][f] = e->spk[i].count;
+    c[1][f] = e->spk[i].count ? e->spike_times[(ptrdiff_t)i * SPIKE_CAP] : NAN;
+    c[2][f] = e->nsamp ? v[imax] : NAN;
+    c[3][f] = e->nsamp ? t[imax] : NAN;
+    c[4][f] = window_median(t, v, e->nsamp, 0, s->load.on_ms);
+    c[5][f] = window_median(t, v, e->nsamp, s->load.on_ms, s->load.off_ms);
+    c[6][f] = window_median(t, v, e->nsamp, s->load.off_ms, INFINITY);
+    c[8][f] = e->spk[i].count > 0;
+  }
+  /* Speed between the 25 % and 75 % points; NaN when the AP misses one of them or the two
+   * arrivals are within two steps (a fibre short against its space constant fires as one). */
+  for (int f = 0; f < e->cable.nf && f < sum->nrow; f++) {
+    double cv;
+    const CableCvProbe *p = &e->cv[f];
+    int ok = cable_cv_probe_result(p, &cv) && fabs(p->t_cross[1] - p->t_cross[0]) >= 2 * e->dt;
+    c[7][f] = ok ? fabs(cv) : NAN;
+  }
+}
+
+void elec_describe(FILE *out, const Scene *s, const Geometry *g) {
+  Elec *e = NULL;
+  NsError err = {{0}};
+  if (elec_check(s, g, &err) || elec_create(&e, s, g, &err)) {
+    fprintf(out, "electrical: cannot set up: %s\n", err.msg);
+    elec_destroy(e);
+    return;
+  }
+  const Cable *c = &e->cable;
+  double dt = e->dt, gmax = s->membrane.gNa_mS_cm2 + s->membrane.gK_mS_cm2 + s->membrane.gL_mS_cm2;
+  double dt_mem = 2 * s->membrane.cm_uF_cm2 / gmax; /* explicit-in-I bound, all channels open */
+  int stages = dt <= c->dt_expl ? 1 : cable_rkl2_stages(dt, c->dt_expl);
+  if (s->cable.rkl2_stages > stages) stages = s->cable.rkl2_stages;
+  long steps = (long)ceil(s->scene.t_end_ms / dt - 1e-9);
+  double nodes = (double)c->nf * c->n;
+  fprintf(out, "electrical: %td membrane patches, %d cables x %d nodes, gates %s%s\n",
+          g->patches.n, c->nf, c->n, (const char *[]){"Rush-Larsen", "forward Euler", "Strang RL2"}[e->scheme],
+          e->fast ? " (fast kernel)" : "");
+  fprintf(out, "  membrane step dt = %.6g ms; C/g limit with every channel open 2C/(gNa+gK+gL) "
+          "= %.4g ms%s\n", dt, dt_mem, dt > dt_mem ? "  (WARNING: dt above it; V may oscillate)" : "");
+  fprintf(out, "  cable explicit limit %.4g ms (at fibre #%d slice %d); %s\n", c->dt_expl,
+          c->crit_fibre + 1, c->crit_node, stages == 1 ? "explicit step" : "RKL2 super-steps");
+  if (stages > 1)
+    fprintf(out, "  RKL2: %d stages per membrane step (bound dt_expl (s^2+s-2)/4 = %.4g ms)\n",
+            stages, c->dt_expl * (stages * (double)stages + stages - 2) / 4);
+  fprintf(out, "  cost: %ld steps, %.3g patch-steps, %.3g cable node-stage updates\n", steps,
+          (double)steps * g->patches.n, (double)steps * stages * nodes);
+  elec_destroy(e);
+}

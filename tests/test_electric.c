@@ -1,0 +1,169 @@
+/* Electrical-only scenes end to end (geometry + membrane + cable + stimulus + probes):
+ * the default bundle, the squid axon's conduction velocity, sqrt(d) scaling, strain-shifted
+ * rest, and a step above the explicit limit refused. */
+#include "ns_test.h"
+
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "../src/sim.h"
+#include "nervesim/common.h"
+#include "nervesim/geometry.h"
+
+typedef struct {
+  NsSummary sum;
+  int rc;
+  NsError err;
+} RunResult;
+
+/* Run scene file + overrides to completion into a temporary file that is then discarded. */
+static RunResult run_scene(const char *file, const char **sets, int nsets) {
+  RunResult r;
+  memset(&r, 0, sizeof r);
+  Scene s;
+  scene_defaults(&s);
+  if (scene_load_file(&s, file, &r.err)) fail_msg("%s", r.err.msg);
+  for (int i = 0; i < nsets; i++)
+    if (scene_set(&s, sets[i], &r.err)) fail_msg("%s", r.err.msg);
+  if (scene_validate(&s, &r.err)) fail_msg("%s", r.err.msg);
+  Geometry g;
+  if (geometry_create(&g, &s, &r.err)) fail_msg("%s", r.err.msg);
+  r.rc = sim_check(&s, &g, &r.err);
+  if (r.rc == 0) {
+    char path[64];
+    snprintf(path, sizeof path, "/tmp/ns_test_electric_%d.h5", (int)getpid());
+    NsH5 h;
+    if (io_create(&h, path, 1, &r.err)) fail_msg("%s", r.err.msg);
+    NsTimers t = {0};
+    SimOptions o = {.quiet = 1, .timers = &t};
+    summary_init(&r.sum, g.bundle.nfibre);
+    r.rc = sim_run(&s, &g, h.file, &r.sum, &o, &r.err);
+    io_abort(&h);
+  }
+  geometry_destroy(&g);
+  return r;
+}
+
+static double col(RunResult *r, const char *name, int fibre) {
+  double *c = summary_col(&r->sum, name);
+  return c[fibre - 1];
+}
+
+static void test_default_bundle_fibre3_fires_alone(void **st) {
+  (void)st;
+  const char *sets[] = {"scene.t_end_ms=30", "stimulus.start_ms=20"};
+  RunResult r = run_scene("scenes/default.ini", sets, 2);
+  if (r.rc) fail_msg("%s", r.err.msg);
+  assert_close(col(&r, "spikes", 3), 1, 0);
+  assert_true(col(&r, "peak_V_mV", 3) > 20);
+  assert_true(col(&r, "peak_t_ms", 3) > 20 && col(&r, "peak_t_ms", 3) < 23);
+  for (int f = 1; f <= 4; f++) {
+    /* HH rest -64.996 mV (physics.md f 1); grounded ECM: fibres 1, 2, 4 stay there. */
+    assert_close(col(&r, "baseline_pre_mV", f), -64.996, 0.01);
+    if (f != 3) {
+      assert_close(col(&r, "spikes", f), 0, 0);
+      assert_close(col(&r, "peak_V_mV", f), -64.996, 0.01);
+    }
+  }
+  summary_free(&r.sum);
+}
+
+/* HH squid axon at 18.5 C: 18.733 m/s at dx = 50 um, 18.730 at 100 um (physics.md f 5b). The
+ * check run uses a 4 cm cable at dx = 100 um and dt = 2 us; the time-step error of the
+ * first-order splitting is below 0.3 % there (measured: 18.775 at 50 um, 2 us). */
+static void test_squid_velocity(void **st) {
+  (void)st;
+  const char *sets[] = {"bundle.length_um=40000", "grid.hz_um=100", "scene.t_end_ms=3.5"};
+  RunResult r = run_scene("scenes/squid_axon.ini", sets, 3);
+  if (r.rc) fail_msg("%s", r.err.msg);
+  double cv = col(&r, "cv_m_s", 1);
+  printf("squid axon (4 cm, dx 100 um, dt 2 us): cv = %.4f m/s (ref 18.73)\n", cv);
+  assert_rel(cv, 18.73, 0.01);
+  assert_close(col(&r, "peak_V_mV", 1), 25.6, 1.0); /* AP peak +25.6 mV (f 5b) */
+  summary_free(&r.sum);
+  if (getenv("NS_VERIFY")) { /* the full 6 cm cable at dx = 50 um */
+    RunResult v = run_scene("scenes/squid_axon.ini", NULL, 0);
+    if (v.rc) fail_msg("%s", v.err.msg);
+    printf("squid axon (6 cm, dx 50 um): cv = %.4f m/s\n", col(&v, "cv_m_s", 1));
+    assert_rel(col(&v, "cv_m_s", 1), 18.73, 0.01);
+    summary_free(&v.sum);
+  }
+}
+
+/* v ~ sqrt(d) (HH 1952 eq. 31): 1 um and 4 um, the grid scaled with the space constant. */
+static void test_sqrt_d_scaling(void **st) {
+  (void)st;
+  RunResult a = run_scene("scenes/thin_axon.ini", NULL, 0);
+  const char *sets[] = {"bundle.centres_um=4,4", "bundle.diameters_um=4", "bundle.length_um=6000",
+                        "grid.hz_um=20", "stimulus.point_nA=8"};
+  RunResult b = run_scene("scenes/thin_axon.ini", sets, 5);
+  if (a.rc || b.rc) fail_msg("%s %s", a.err.msg, b.err.msg);
+  double v1 = col(&a, "cv_m_s", 1), v4 = col(&b, "cv_m_s", 1);
+  printf("cv(1 um) = %.4f, cv(4 um) = %.4f m/s, ratio %.5f (sqrt(4) = 2)\n", v1, v4, v4 / v1);
+  assert_rel(v4 / v1, 2.0, 0.01);
+  /* and against the squid by the same law: 18.73 sqrt(1/476) = 0.8585 m/s */
+  assert_rel(v1, 18.73 * sqrt(1.0 / 476.0), 0.02);
+  summary_free(&a.sum);
+  summary_free(&b.sum);
+}
+
+/* A prescribed strain lowers E_Na and E_K with E_L fixed: the rest moves to the zero of the
+ * strained I-V curve, computed here independently by bisection on the HH steady-state current. */
+static double hh_steady_current(double V, double ENa, double EK, double LS) {
+  double W = V + LS; /* Na gates see V + LS_Na (physics.md d1) */
+  double am = fabs(W + 40) < 1e-9 ? 1.0 : 0.1 * (W + 40) / (1 - exp(-(W + 40) / 10));
+  double bm = 4 * exp(-(W + 65) / 18), ah = 0.07 * exp(-(W + 65) / 20);
+  double bh = 1 / (1 + exp(-(W + 35) / 10));
+  double an = fabs(V + 55) < 1e-9 ? 0.1 : 0.01 * (V + 55) / (1 - exp(-(V + 55) / 10));
+  double bn = 0.125 * exp(-(V + 65) / 80);
+  double m = am / (am + bm), h = ah / (ah + bh), n = an / (an + bn);
+  return 120 * m * m * m * h * (V - ENa) + 36 * n * n * n * n * (V - EK) + 0.3 * (V + 54.387);
+}
+
+static void test_prescribed_strain_moves_rest(void **st) {
+  (void)st;
+  const char *sets[] = {"scene.t_end_ms=10", "stimulus.enabled=false",
+                        "membrane.prescribed_strain=0.3"};
+  RunResult r = run_scene("scenes/default.ini", sets, 3);
+  if (r.rc) fail_msg("%s", r.err.msg);
+  double d = (0.3 / 0.65) * (0.3 / 0.65), ENa = 50 * (1 - d), EK = -77 * (1 - d);
+  /* Lowest zero with positive slope: scan up from -100 mV, then bisect. */
+  double lo = -100, hi = -100;
+  while (hi < 0 && hh_steady_current(hi + 0.5, ENa, EK, d * 50) < 0) hi += 0.5;
+  lo = hi, hi += 0.5;
+  for (int i = 0; i < 200; i++) {
+    double mid = 0.5 * (lo + hi);
+    if (hh_steady_current(mid, ENa, EK, d * 50) < 0) lo = mid;
+    else hi = mid;
+  }
+  double rest = col(&r, "baseline_pre_mV", 3), later = col(&r, "baseline_load_mV", 3);
+  printf("strain 0.3: rest %.6f mV, independent steady-state zero %.6f mV\n", rest, lo);
+  assert_close(rest, lo, 1e-3);
+  assert_close(later, rest, 1e-3); /* a stable rest: the run stays put */
+  summary_free(&r.sum);
+}
+
+static void test_explicit_step_above_limit_refused(void **st) {
+  (void)st;
+  const char *sets[] = {"scene.t_end_ms=1", "cable.method=explicit"};
+  RunResult r = run_scene("scenes/default.ini", sets, 2);
+  assert_int_equal(r.rc, NS_ERR_NUMERIC);
+  assert_non_null(strstr(r.err.msg, "limit"));
+  summary_free(&r.sum);
+  const char *bad[] = {"stimulus.fibre=7"};
+  RunResult b = run_scene("scenes/default.ini", bad, 1);
+  assert_int_equal(b.rc, NS_ERR_INPUT);
+  assert_non_null(strstr(b.err.msg, "fibre"));
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_default_bundle_fibre3_fires_alone),
+      cmocka_unit_test(test_squid_velocity),
+      cmocka_unit_test(test_sqrt_d_scaling),
+      cmocka_unit_test(test_prescribed_strain_moves_rest),
+      cmocka_unit_test(test_explicit_step_above_limit_refused),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
