@@ -8,6 +8,7 @@
  * bit-identical for any thread count. A block first copies its nodes plus one neighbour on
  * each side into a local row vl[] (the end neighbour is v_bc, used only through the end-face
  * conductance), so the stencil loops have no branches. */
+#include <math.h>
 #include <string.h>
 
 #include "nervesim/cable.h"
@@ -119,70 +120,112 @@ static void eph_faces(const CableOp *op, int f, int k0, int k1, const double *re
   for (int q = 0; q <= k1 - k0; q++) J[q] = g[q] * ((vl[q + 1] - vl[q]) - al[q] * S[q]);
 }
 
-/* One pass over every node: in (read, neighbours used), halo (FE in place) or NULL. */
-static ptrdiff_t run(const CableOp *op, int mode, Coef c, const double *src, const double *in,
-                     double *halo, const double *y0, const double *yj2, const double *my0in,
-                     double *my0out, double *out) {
+/* The arguments of one pass over every node. */
+typedef struct {
+  const CableOp *op;
+  int mode;
+  Coef c;
+  const double *src, *in, *y0, *yj2, *my0in;
+  double *halo, *my0out, *out;
+} Pass;
+
+/* Capture the block-edge neighbours of items [it0, it1) (in-place FE) before anyone writes. */
+static void capture_halo(const Pass *P, int it0, int it1) {
+  const CableOp *op = P->op;
+  const int nb = nblocks(op), n = op->n;
+  for (int it = it0; it < it1; it++) {
+    const int f = it / nb, b = it % nb, k0 = b * CABLE_BLK;
+    const int k1 = k0 + CABLE_BLK < n ? k0 + CABLE_BLK : n;
+    const double *row = P->in + (ptrdiff_t)f * op->ld;
+    P->halo[2 * it] = k0 > 0 ? row[k0 - 1] : op->v_bc;
+    P->halo[2 * it + 1] = k1 < n ? row[k1] : op->v_bc;
+  }
+}
+
+/* One work item (grounded: fibre x block; ephaptic: block across fibres); vl, J, S scratch. */
+static ptrdiff_t item(const Pass *P, int it, double *restrict vl, double *restrict J,
+                      double *restrict S) {
+  const CableOp *op = P->op;
   const int nb = nblocks(op), eph = op->alpha != NULL, nf = op->nf, n = op->n;
-  const int nitems = eph ? nb : nf * nb;
-  const ptrdiff_t ld = op->ld;
-  const int par = (ptrdiff_t)nf * n >= CABLE_PAR_MIN;
+  const int b = eph ? it : it % nb;
+  const int k0 = b * CABLE_BLK, k1 = k0 + CABLE_BLK < n ? k0 + CABLE_BLK : n;
+  const int flo = eph ? 0 : it / nb, fhi = eph ? nf : flo + 1;
+  const double *halo = P->halo;
   ptrdiff_t bad = 0;
-#pragma omp parallel default(none) if (par) \
-    shared(op, mode, c, src, in, halo, y0, yj2, my0in, my0out, out, nb, eph, nf, n, nitems, ld) \
-    reduction(+ : bad)
+  if (eph) eph_face_sums(op, P->in, b, k0, k1, halo, vl, S);
+  for (int f = flo; f < fhi; f++) {
+    const double *hl = halo ? halo + 2 * ((ptrdiff_t)f * nb + b) : NULL;
+    const ptrdiff_t r = (ptrdiff_t)f * op->ld + k0;
+    load_row(op, P->in + (ptrdiff_t)f * op->ld, k0, k1, hl, vl);
+    if (eph) eph_faces(op, f, k0, k1, vl, S, J);
+    const Seg a = {P->c, k1 - k0, op->v_bc, vl, J, op->gf + (ptrdiff_t)f * op->ldf + k0,
+                   op->invc + r, op->gd ? op->gd + r : NULL, P->src ? P->src + r : NULL,
+                   P->y0 ? P->y0 + r : NULL, P->yj2 ? P->yj2 + r : NULL,
+                   P->my0in ? P->my0in + r : NULL, P->my0out ? P->my0out + r : NULL,
+                   P->out + r};
+    bad += seg_dispatch(P->mode, eph, &a);
+  }
+  return bad;
+}
+
+/* One pass over every node: in (read, neighbours used), halo (FE in place) or NULL. Below
+ * CABLE_PAR_MIN nodes no OpenMP region is entered at all (even an if(0) region costs a
+ * team start-up in libgomp, ~2 us: it dominated the 4 x 80-node RKL2 stages). The serial
+ * and the parallel path run the same items with the same arithmetic. */
+static ptrdiff_t run(const Pass *P) {
+  const CableOp *op = P->op;
+  const int nb = nblocks(op), nf = op->nf;
+  const int nitems = op->alpha ? nb : nf * nb;
+  ptrdiff_t bad = 0;
+  if ((ptrdiff_t)nf * op->n < CABLE_PAR_MIN) {
+    double vl[CABLE_BLK + 2], J[CABLE_BLK + 1], S[CABLE_BLK + 1];
+    if (P->halo) capture_halo(P, 0, nf * nb);
+    for (int it = 0; it < nitems; it++) bad += item(P, it, vl, J, S);
+    return bad;
+  }
+#pragma omp parallel default(none) shared(P, nb, nf, nitems) reduction(+ : bad)
   {
     double vl[CABLE_BLK + 2], J[CABLE_BLK + 1], S[CABLE_BLK + 1];
-    if (halo) { /* capture block-edge neighbours before anyone writes */
+    if (P->halo) {
 #pragma omp for schedule(static)
-      for (int it = 0; it < nf * nb; it++) {
-        const int f = it / nb, b = it % nb, k0 = b * CABLE_BLK;
-        const int k1 = k0 + CABLE_BLK < n ? k0 + CABLE_BLK : n;
-        const double *row = in + (ptrdiff_t)f * ld;
-        halo[2 * it] = k0 > 0 ? row[k0 - 1] : op->v_bc;
-        halo[2 * it + 1] = k1 < n ? row[k1] : op->v_bc;
-      }
-    }
+      for (int it = 0; it < nf * nb; it++) capture_halo(P, it, it + 1);
+    } /* implicit barrier: every edge captured before any block is written */
 #pragma omp for schedule(static)
-    for (int it = 0; it < nitems; it++) {
-      const int b = eph ? it : it % nb;
-      const int k0 = b * CABLE_BLK, k1 = k0 + CABLE_BLK < n ? k0 + CABLE_BLK : n;
-      const int flo = eph ? 0 : it / nb, fhi = eph ? nf : flo + 1;
-      if (eph) eph_face_sums(op, in, b, k0, k1, halo, vl, S);
-      for (int f = flo; f < fhi; f++) {
-        const double *hl = halo ? halo + 2 * ((ptrdiff_t)f * nb + b) : NULL;
-        const ptrdiff_t r = (ptrdiff_t)f * ld + k0;
-        load_row(op, in + (ptrdiff_t)f * ld, k0, k1, hl, vl);
-        if (eph) eph_faces(op, f, k0, k1, vl, S, J);
-        const Seg a = {c, k1 - k0, op->v_bc, vl, J, op->gf + (ptrdiff_t)f * op->ldf + k0,
-                       op->invc + r, op->gd ? op->gd + r : NULL, src ? src + r : NULL,
-                       y0 ? y0 + r : NULL, yj2 ? yj2 + r : NULL, my0in ? my0in + r : NULL,
-                       my0out ? my0out + r : NULL, out + r};
-        bad += seg_dispatch(mode, eph, &a);
-      }
-    }
+    for (int it = 0; it < nitems; it++) bad += item(P, it, vl, J, S);
   }
   return bad;
 }
 
 ptrdiff_t cable_kernel_fe(const CableOp *op, const double *src, double dt, double *v,
                           double *halo) {
-  const Coef c = {dt, 0.0, 0.0, 0.0};
-  return run(op, MODE_FE, c, src, v, halo, NULL, NULL, NULL, NULL, v);
+  const Pass P = {op, MODE_FE, {dt, 0.0, 0.0, 0.0}, src, v, NULL, NULL, NULL, halo, NULL, v};
+  return run(&P);
 }
 
 ptrdiff_t cable_kernel_rkl2_first(const CableOp *op, const double *src, double mut1_dt,
                                   const double *y0, double *my0, double *y1) {
-  const Coef c = {mut1_dt, 0.0, 0.0, 0.0};
-  return run(op, MODE_FIRST, c, src, y0, NULL, NULL, NULL, NULL, my0, y1);
+  const Pass P = {op, MODE_FIRST, {mut1_dt, 0.0, 0.0, 0.0}, src, y0, NULL, NULL, NULL, NULL,
+                  my0, y1};
+  return run(&P);
 }
 
 ptrdiff_t cable_kernel_rkl2_stage(const CableOp *op, const double *src, double mu, double nu,
                                   double mut_dt, double gt_dt, const double *yj1,
                                   const double *yj2, const double *y0, const double *my0,
                                   double *out) {
-  const Coef c = {mut_dt, mu, nu, gt_dt};
-  return run(op, MODE_STAGE, c, src, yj1, NULL, y0, yj2, my0, NULL, out);
+  const Pass P = {op, MODE_STAGE, {mut_dt, mu, nu, gt_dt}, src, yj1, y0, yj2, my0, NULL, NULL,
+                  out};
+  return run(&P);
+}
+
+static inline void gather_node(int n, ptrdiff_t ld, const ptrdiff_t *restrict slice_start,
+                               const double *restrict area_cm2,
+                               const double *restrict j_uA_cm2, const double *restrict i_stim,
+                               double *restrict src, ptrdiff_t i) {
+  const ptrdiff_t o = (i / n) * ld + i % n;
+  double s = i_stim ? i_stim[o] : 0.0;
+  for (ptrdiff_t p = slice_start[i]; p < slice_start[i + 1]; p++) s -= j_uA_cm2[p] * area_cm2[p];
+  src[o] = s;
 }
 
 void cable_kernel_gather(const CableOp *op, const ptrdiff_t *slice_start,
@@ -190,14 +233,277 @@ void cable_kernel_gather(const CableOp *op, const ptrdiff_t *slice_start,
                          const double *i_stim, double *src) {
   const int n = op->n;
   const ptrdiff_t nn = (ptrdiff_t)op->nf * n, ld = op->ld;
-  const int par = nn >= CABLE_PAR_MIN;
-  /* One node per iteration, its patches summed in patch order: deterministic. */
-#pragma omp parallel for default(none) if (par) schedule(static) \
-    shared(n, nn, ld, slice_start, area_cm2, j_uA_cm2, i_stim, src)
-  for (ptrdiff_t i = 0; i < nn; i++) {
-    const ptrdiff_t o = (i / n) * ld + i % n;
-    double s = i_stim ? i_stim[o] : 0.0;
-    for (ptrdiff_t p = slice_start[i]; p < slice_start[i + 1]; p++) s -= j_uA_cm2[p] * area_cm2[p];
-    src[o] = s;
+  /* One node per iteration, its patches summed in patch order: deterministic. Serial below
+   * CABLE_PAR_MIN without entering an OpenMP region (see run()). */
+  if (nn < CABLE_PAR_MIN) {
+    for (ptrdiff_t i = 0; i < nn; i++) gather_node(n, ld, slice_start, area_cm2, j_uA_cm2, i_stim, src, i);
+    return;
   }
+#pragma omp parallel for default(none) schedule(static) \
+    shared(n, nn, ld, slice_start, area_cm2, j_uA_cm2, i_stim, src)
+  for (ptrdiff_t i = 0; i < nn; i++) gather_node(n, ld, slice_start, area_cm2, j_uA_cm2, i_stim, src, i);
+}
+
+/* ---- implicit theta-method (backward Euler theta = 1, Crank-Nicolson theta = 1/2) -------
+ * Delta form: with M(V) = C^-1 r(V), r = axial inflow - gd (V - v_bc) + src the explicit
+ * right-hand side (uA) and A the conductance matrix (L + diag gd, symmetric positive
+ * definite), V1 = V0 + dt ((1 - theta) M(V0) + theta M(V1)) is
+ *   (C / (theta dt) + A) dV = r(V0) / theta,   V1 = V0 + dV,
+ * a symmetric positive definite system; a uniform state at v_bc gives r = 0 and dV = 0
+ * exactly. Grounded ECM: one tridiagonal (Thomas) solve per fibre, no pivoting needed (A
+ * strictly diagonally dominant: pivots > g_right, multipliers in (0, 1)). Ephaptic: the
+ * face operator K = diag(g) - alpha g g^T couples the fibres, so the system is block
+ * tridiagonal with nf x nf blocks, solved by block Thomas with a dense Cholesky factor of
+ * each pivot block (the Schur complements P_k = A_kk - K_k P_{k-1}^-1 K_k are dense, so
+ * the diag + rank-1 structure of K helps only in the products K x, used below).
+ * The factorisation is fused with the forward sweep and redone on every call from the
+ * current invc (the time loop rescales invc in place for voltage-dependent capacitance):
+ * O(n) per fibre grounded, O(n nf^3) ephaptic. Fixed operation order, no allocation. */
+
+enum { TH_GRP = 4 }; /* fibres interleaved in one Thomas sweep: independent division chains */
+
+/* Pivot diagonal d = C/(theta dt) + g_l + g_r + gd and right-hand side r(V0)/theta of one
+ * node (r as the explicit kernels: inflow, then - gd (V - v_bc), then + src). */
+static inline __attribute__((always_inline)) void
+th_node(const int hgd, const int hsrc, double vm, double vk, double vp, double gl, double gr,
+        double ic, double gdk, double sk, double tdt, double rth, double vbc, double *d,
+        double *rhs) {
+  double r = gr * (vp - vk) - gl * (vk - vm), dd = 1.0 / (tdt * ic) + gl + gr;
+  if (hgd) { r -= gdk * (vk - vbc); dd += gdk; }
+  if (hsrc) r += sk;
+  *d = dd;
+  *rhs = r * rth;
+}
+
+/* Vectorisable pre-pass of one fibre: d into e[], r/theta into y[] (ends peeled). */
+static inline __attribute__((always_inline)) void
+th_prep(const int hgd, const int hsrc, int n, const double *restrict v,
+        const double *restrict g, const double *restrict ic, const double *restrict gd,
+        const double *restrict s, double tdt, double rth, double vbc, double *restrict e,
+        double *restrict y) {
+#define TH_NODE(k, vm, vp)                                                                   \
+  th_node(hgd, hsrc, vm, v[k], vp, g[k], g[(k) + 1], ic[k], hgd ? gd[k] : 0.0,              \
+          hsrc ? s[k] : 0.0, tdt, rth, vbc, &e[k], &y[k])
+  TH_NODE(0, vbc, n > 1 ? v[1] : vbc);
+  NS_PRAGMA_SIMD
+  for (int k = 1; k < n - 1; k++) TH_NODE(k, v[k - 1], v[k + 1]);
+  if (n > 1) TH_NODE(n - 1, v[n - 2], vbc);
+#undef TH_NODE
+}
+
+/* Thomas on fibres f0 .. f0+G-1 (G <= TH_GRP): a vectorised pre-pass per fibre, then the
+ * sequential elimination (one division per node on the chain) interleaved along k so that
+ * the G division chains overlap, then back substitution. Per fibre the arithmetic is exactly
+ * that of a lone sweep: results do not depend on the grouping or the thread count. */
+static inline __attribute__((always_inline)) ptrdiff_t
+thomas_group(const int G, const CableOp *op, const double *src, double dt, double theta,
+             int f0, double *v, double *ws) {
+  const int n = op->n;
+  const ptrdiff_t ld = op->ld, ldf = op->ldf, nfl = (ptrdiff_t)op->nf * ld;
+  const double vbc = op->v_bc, tdt = theta * dt, rth = 1.0 / theta;
+  const double *g[TH_GRP];
+  double *vv[TH_GRP], *e[TH_GRP], *y[TH_GRP], ep[TH_GRP], yp[TH_GRP];
+  for (int j = 0; j < G; j++) {
+    const ptrdiff_t r = (ptrdiff_t)(f0 + j) * ld;
+    const double *ic = op->invc + r, *gd = op->gd ? op->gd + r : NULL, *s = src ? src + r : NULL;
+    g[j] = op->gf + (ptrdiff_t)(f0 + j) * ldf;
+    vv[j] = v + r; e[j] = ws + r; y[j] = ws + nfl + r;
+    ep[j] = yp[j] = 0.0;
+    switch ((gd != NULL) * 2 + (s != NULL)) {
+      case 0: th_prep(0, 0, n, vv[j], g[j], ic, gd, s, tdt, rth, vbc, e[j], y[j]); break;
+      case 1: th_prep(0, 1, n, vv[j], g[j], ic, gd, s, tdt, rth, vbc, e[j], y[j]); break;
+      case 2: th_prep(1, 0, n, vv[j], g[j], ic, gd, s, tdt, rth, vbc, e[j], y[j]); break;
+      default: th_prep(1, 1, n, vv[j], g[j], ic, gd, s, tdt, rth, vbc, e[j], y[j]); break;
+    }
+  }
+  for (int k = 0; k < n; k++)
+    for (int j = 0; j < G; j++) {
+      const double gl = g[j][k];
+      const double ip = 1.0 / (e[j][k] - gl * ep[j]); /* k = 0: ep = 0 (no left unknown) */
+      ep[j] = g[j][k + 1] * ip;
+      yp[j] = (y[j][k] + gl * yp[j]) * ip;
+      e[j][k] = ep[j]; y[j][k] = yp[j];
+    }
+  ptrdiff_t bad = 0;
+  double dv[TH_GRP];
+  for (int j = 0; j < G; j++) dv[j] = 0.0;
+  for (int k = n - 1; k >= 0; k--) /* interleaved too: G multiply-add chains overlap */
+    for (int j = 0; j < G; j++) {
+      dv[j] = y[j][k] + e[j][k] * dv[j]; /* k = n-1: e * 0 = 0 */
+      const double x = vv[j][k] + dv[j];
+      vv[j][k] = x;
+      bad += (x - x != 0.0);
+    }
+  return bad;
+}
+
+static ptrdiff_t thomas_fibres(const CableOp *op, const double *src, double dt, double theta,
+                               int f0, int f1, double *v, double *ws) {
+  ptrdiff_t bad = 0;
+  for (int f = f0; f < f1; f += TH_GRP) {
+    switch (f1 - f < TH_GRP ? f1 - f : TH_GRP) {
+      case 1: bad += thomas_group(1, op, src, dt, theta, f, v, ws); break;
+      case 2: bad += thomas_group(2, op, src, dt, theta, f, v, ws); break;
+      case 3: bad += thomas_group(3, op, src, dt, theta, f, v, ws); break;
+      default: bad += thomas_group(4, op, src, dt, theta, f, v, ws); break;
+    }
+  }
+  return bad;
+}
+
+/* In-place Cholesky P = L L^T of an m x m SPD matrix (row-major, lower triangle used);
+ * id = 1 / diag(L). */
+static inline __attribute__((always_inline)) void chol(const int m, double *restrict P,
+                                                        double *restrict id) {
+  for (int j = 0; j < m; j++) {
+    double d = P[j * m + j];
+    for (int l = 0; l < j; l++) d -= P[j * m + l] * P[j * m + l];
+    d = sqrt(d);
+    P[j * m + j] = d;
+    id[j] = 1.0 / d;
+    for (int i = j + 1; i < m; i++) {
+      double x = P[i * m + j];
+      for (int l = 0; l < j; l++) x -= P[i * m + l] * P[j * m + l];
+      P[i * m + j] = x * id[j];
+    }
+  }
+}
+
+/* x := (L L^T)^-1 x for one vector with stride sx. */
+static inline __attribute__((always_inline)) void chol_solve(const int m,
+                                                              const double *restrict L,
+                                                              const double *restrict id,
+                                                              double *restrict x, int sx) {
+  for (int i = 0; i < m; i++) {
+    double t = x[i * sx];
+    for (int l = 0; l < i; l++) t -= L[i * m + l] * x[l * sx];
+    x[i * sx] = t * id[i];
+  }
+  for (int i = m - 1; i >= 0; i--) {
+    double t = x[i * sx];
+    for (int l = i + 1; l < m; l++) t -= L[l * m + i] * x[l * sx];
+    x[i * sx] = t * id[i];
+  }
+}
+
+/* Ephaptic block Thomas (serial: the recursion runs along z across all fibres), m = nf,
+ * specialised at compile time for small m. ws layout: E (n blocks m x m, E_k =
+ * P_k^-1 K_{k+1}), Y (n x m: y_k, then dV_k), P (m x m), then 7 m scratch. Forward, node k
+ * (faces k left, k+1 right; alpha = 0 at the end faces, so K_0, K_n are diagonal):
+ *   P_k = diag(C/(theta dt) + gd) + K_k + K_{k+1} - K_k E_{k-1}
+ *   y_k = P_k^-1 (r_k/theta + K_k y_{k-1}),   E_k = P_k^-1 K_{k+1}
+ * with K X = g o X - alpha g (g^T X) (diag + rank 1); back: dV_k = y_k + E_k dV_{k+1}. */
+static inline __attribute__((always_inline)) ptrdiff_t
+block_thomas_m(const int m, const CableOp *op, const double *src, double dt, double theta,
+               double *v, double *restrict ws) {
+  const int n = op->n;
+  const ptrdiff_t ld = op->ld, ldf = op->ldf, mm = (ptrdiff_t)m * m;
+  const double vbc = op->v_bc, tdt = theta * dt, rth = 1.0 / theta;
+  const double *restrict al = op->alpha, *restrict gf = op->gf, *restrict ic = op->invc;
+  const double *restrict gd = op->gd;
+  double *restrict E = ws, *restrict Y = E + n * mm, *restrict P = Y + (ptrdiff_t)n * m;
+  double *restrict gl = P + mm, *restrict gr = gl + m, *restrict vk = gr + m;
+  double *restrict vn = vk + m, *restrict Jl = vn + m, *restrict w = Jl + m, *restrict id = w + m;
+  for (int f = 0; f < m; f++) {
+    gl[f] = gf[(ptrdiff_t)f * ldf];
+    vk[f] = v[(ptrdiff_t)f * ld];
+    Jl[f] = gl[f] * (vk[f] - vbc); /* face 0: J = g (V_0 - v_bc) - 0 */
+  }
+  for (int k = 0; k < n; k++) {
+    const double aq = al[k + 1], ak = al[k];
+    double Sq = 0.0;
+    for (int f = 0; f < m; f++) {
+      gr[f] = gf[(ptrdiff_t)f * ldf + k + 1];
+      vn[f] = k + 1 < n ? v[(ptrdiff_t)f * ld + k + 1] : vbc;
+      Sq += gr[f] * (vn[f] - vk[f]);
+    }
+    double *restrict y = Y + (ptrdiff_t)k * m;
+    for (int f = 0; f < m; f++) { /* r(V0) as the explicit kernels, then / theta */
+      const ptrdiff_t o = (ptrdiff_t)f * ld + k;
+      const double Jr = gr[f] * ((vn[f] - vk[f]) - aq * Sq);
+      double r = Jr - Jl[f];
+      if (gd) r -= gd[o] * (vk[f] - vbc);
+      if (src) r += src[o];
+      y[f] = r * rth;
+      Jl[f] = Jr;
+    }
+    for (int i = 0; i < m; i++) {
+      const ptrdiff_t o = (ptrdiff_t)i * ld + k;
+      for (int j = 0; j <= i; j++) P[i * m + j] = -(ak * gl[i] * gl[j]) - aq * gr[i] * gr[j];
+      P[i * m + i] += 1.0 / (tdt * ic[o]) + gl[i] + gr[i] + (gd ? gd[o] : 0.0);
+    }
+    if (k > 0) { /* - K_k E_{k-1} (symmetric: lower triangle), + K_k y_{k-1} */
+      const double *restrict Ep = E + (ptrdiff_t)(k - 1) * mm, *restrict yp = y - m;
+      double sy = 0.0;
+      for (int j = 0; j < m; j++) {
+        double t = 0.0;
+        for (int l = 0; l < m; l++) t += gl[l] * Ep[l * m + j];
+        w[j] = t;
+        sy += gl[j] * yp[j];
+      }
+      for (int i = 0; i < m; i++) {
+        for (int j = 0; j <= i; j++) P[i * m + j] -= gl[i] * (Ep[i * m + j] - ak * w[j]);
+        y[i] += gl[i] * (yp[i] - ak * sy);
+      }
+    }
+    chol(m, P, id);
+    chol_solve(m, P, id, y, 1);
+    if (k + 1 < n) {
+      double *restrict Ek = E + (ptrdiff_t)k * mm;
+      for (int i = 0; i < m; i++)
+        for (int j = 0; j < m; j++) Ek[i * m + j] = (i == j ? gr[i] : 0.0) - aq * gr[i] * gr[j];
+      for (int j = 0; j < m; j++) chol_solve(m, P, id, Ek + j, m);
+    }
+    for (int f = 0; f < m; f++) { gl[f] = gr[f]; vk[f] = vn[f]; }
+  }
+  ptrdiff_t bad = 0;
+  for (int k = n - 1; k >= 0; k--) {
+    double *restrict y = Y + (ptrdiff_t)k * m;
+    if (k + 1 < n) {
+      const double *restrict Ek = E + (ptrdiff_t)k * mm, *restrict yn = y + m;
+      for (int i = 0; i < m; i++) {
+        double t = y[i];
+        for (int j = 0; j < m; j++) t += Ek[i * m + j] * yn[j];
+        y[i] = t;
+      }
+    }
+    for (int f = 0; f < m; f++) {
+      const double x = v[(ptrdiff_t)f * ld + k] + y[f];
+      v[(ptrdiff_t)f * ld + k] = x;
+      bad += (x - x != 0.0);
+    }
+  }
+  return bad;
+}
+
+static ptrdiff_t block_thomas(const CableOp *op, const double *src, double dt, double theta,
+                              double *v, double *ws) {
+  switch (op->nf) { /* same arithmetic for every m, unrolled for the usual bundle sizes */
+    case 1: return block_thomas_m(1, op, src, dt, theta, v, ws);
+    case 2: return block_thomas_m(2, op, src, dt, theta, v, ws);
+    case 3: return block_thomas_m(3, op, src, dt, theta, v, ws);
+    case 4: return block_thomas_m(4, op, src, dt, theta, v, ws);
+    case 7: return block_thomas_m(7, op, src, dt, theta, v, ws);
+    default: return block_thomas_m(op->nf, op, src, dt, theta, v, ws);
+  }
+}
+
+ptrdiff_t cable_theta_ws_len(const CableOp *op) {
+  const ptrdiff_t m = op->nf, n = op->n;
+  if (!op->alpha) return 2 * m * op->ld;
+  return n * m * m + n * m + m * m + 7 * m;
+}
+
+ptrdiff_t cable_kernel_theta(const CableOp *op, const double *src, double dt, double theta,
+                             double *v, double *ws) {
+  if (op->alpha) return block_thomas(op, src, dt, theta, v, ws);
+  const int nf = op->nf;
+  if ((ptrdiff_t)nf * op->n < CABLE_PAR_MIN || nf < 2)
+    return thomas_fibres(op, src, dt, theta, 0, nf, v, ws);
+  ptrdiff_t bad = 0;
+  /* one contiguous block of fibres per item; per fibre the sweep is grouping-independent */
+#pragma omp parallel for default(none) schedule(static) shared(op, src, dt, theta, v, ws, nf) \
+    reduction(+ : bad)
+  for (int f = 0; f < nf; f += 2) bad += thomas_fibres(op, src, dt, theta, f, f + 2 < nf ? f + 2 : nf, v, ws);
+  return bad;
 }

@@ -1,6 +1,16 @@
 /* Cable module: coefficients from geometry, the explicit stability limit, RKL2 stage choice
  * and the step driver. Kernels: kernels/cable_diffusion.c. Units: include/nervesim/cable.h.
  *
+ * Implicit steps (CABLE_IMPLICIT backward Euler, CABLE_CN Crank-Nicolson): one linear solve
+ * per step with src frozen, delta form (C/(theta dt) + A) dV = r(V)/theta (derivation and
+ * solvers in the kernel file: Thomas per fibre, block Thomas with nf x nf Cholesky pivots
+ * for the ephaptic coupling). Capacitance: the factorisation is fused with the forward
+ * sweep and redone every step from the current invc, so the time loop may keep rescaling
+ * c->invc in place (voltage-dependent C) with no cable_set_capacitance call and no stale
+ * factor to forget; caching would save one division chain per node, not worth that state.
+ * The workspace (2 fields grounded; n nf^2 + n nf + nf^2 + 7 nf doubles ephaptic, e.g.
+ * 4 x 1e5 nodes: 13 MB) is allocated here, in cable_create.
+ *
  * Axial conductance (physics.md c): a slice of length h, radius a, resistivity R_i has the
  * resistance R_i h / (pi a^2); the face between nodes k-1 and k (cell centres) joins the two
  * half-slices in series, 1/g = R_i,k-1 h_k-1 / (2 pi a_k-1^2) + R_i,k h_k / (2 pi a_k^2):
@@ -145,7 +155,9 @@ int cable_create(Cable *c, const CableConfig *cfg, NsError *err) {
   }
   c->rkl2_stages = cfg->rkl2_stages;
   c->op = (CableOp){nf, n, c->ld, c->ldf, c->gf, c->invc, c->gd, c->alpha, cfg->v_rest_mV};
-  if (!(c->halo = ns_alloc_double(cable_halo_len(&c->op)))) {
+  c->halo = ns_alloc_double(cable_halo_len(&c->op));
+  c->ws_theta = ns_alloc_double(cable_theta_ws_len(&c->op));
+  if (!c->halo || !c->ws_theta) {
     cable_destroy(c);
     return NS_ERR_MEMORY;
   }
@@ -155,7 +167,7 @@ int cable_create(Cable *c, const CableConfig *cfg, NsError *err) {
 
 void cable_destroy(Cable *c) {
   double *arr[] = {c->gf, c->cap, c->invc, c->gd, c->alpha, c->ge, c->area, c->hz, c->zc,
-                   c->work[0], c->work[1], c->work[2], c->work[3], c->halo};
+                   c->work[0], c->work[1], c->work[2], c->work[3], c->halo, c->ws_theta};
   for (size_t i = 0; i < sizeof arr / sizeof arr[0]; i++) ns_free(arr[i]);
   memset(c, 0, sizeof *c);
 }
@@ -220,6 +232,16 @@ int cable_step(Cable *c, double *v, const double *src, double dt_ms, CableMethod
                CableStepInfo *info, NsError *err) {
   int st, s = 1;
   if (!(dt_ms > 0)) return bad(err, "time step must be > 0", 0, 0);
+  if (m == CABLE_IMPLICIT || m == CABLE_CN) {
+    const double theta = m == CABLE_CN ? 0.5 : 1.0;
+    st = cable_kernel_theta(&c->op, src, dt_ms, theta, v, c->ws_theta) ? NS_ERR_NUMERIC : NS_OK;
+    if (info) *info = (CableStepInfo){m, 1, c->dt_expl, dt_ms};
+    if (st && err) snprintf(err->msg, sizeof err->msg, "cable: non-finite potential after a "
+                            "%.6g ms %s step", dt_ms, m == CABLE_CN ? "Crank-Nicolson" : "implicit");
+    return st;
+  }
+  if (m != CABLE_AUTO && m != CABLE_EXPLICIT && m != CABLE_RKL2)
+    return bad(err, "unknown cable method", 0, 0);
   if (m == CABLE_EXPLICIT || (m == CABLE_AUTO && dt_ms <= c->dt_expl && !c->rkl2_stages)) {
     if ((st = cable_check_dt(c, dt_ms, err))) return st;
     st = cable_kernel_fe(&c->op, src, dt_ms, v, c->halo) ? NS_ERR_NUMERIC : NS_OK;

@@ -480,6 +480,25 @@ int scene_validate(const Scene *s, NsError *err) {
     err_set(err, "%s[bundle] centres_um/diameters_um need layout = list", w);
     return -1;
   }
+  const NsList *hs = &s->material.hardening_stress_GPa, *he = &s->material.hardening_strain;
+  if (s->material.hardening != 2 && (hs->n < 1 || hs->n != he->n || hs->n > 16)) {
+    err_set(err, "%s[material] hardening_stress_GPa and hardening_strain need the same number "
+            "of points (1 to 16; got %d and %d)", w, hs->n, he->n);
+    return -1;
+  }
+  for (int i = 1; i < hs->n && i < he->n; i++)
+    if (!(he->v[i] > he->v[i - 1])) {
+      err_set(err, "%s[material] hardening_strain must increase (point %d)", w, i + 1);
+      return -1;
+    }
+  if (s->material.region_E_GPa.n && s->material.region_E_GPa.n != 3) {
+    err_set(err, "%s[material] region_E_GPa needs 3 values (ECM, ICM, myelin)", w);
+    return -1;
+  }
+  if (s->material.region_nu.n && s->material.region_nu.n != 3) {
+    err_set(err, "%s[material] region_nu needs 3 values (ECM, ICM, myelin)", w);
+    return -1;
+  }
   const NsList *edges[3] = {&s->grid.x_edges_um, &s->grid.y_edges_um, &s->grid.z_edges_um};
   for (int a = 0; a < 3; a++) {
     const NsList *e = edges[a];

@@ -1,6 +1,8 @@
-/* The time loop. Modules a scene does not need are not run: an electrical-only scene steps the
- * membrane and cables; the mechanics joins in its own issue. Time is n * dt (no drift from
- * accumulating dt). */
+/* The time loop. Modules a scene does not need are not run: electrical-only scenes step the
+ * membrane and cables; mechanics-only scenes visit the probe times and solve only when the load
+ * changes (quasistatic) or integrate (dynamic); with both, the solid is brought up to date after
+ * every membrane step whose interval holds a load change. Time is n * dt (no accumulated
+ * drift). The piezo/strain coupling joins in the coupling issue. */
 #include "sim.h"
 
 #include <math.h>
@@ -8,66 +10,108 @@
 
 #include "nervesim/common.h"
 #include "sim_electric.h"
+#include "sim_mech.h"
 
 int sim_check(const Scene *s, const Geometry *g, NsError *err) {
-  return s->membrane.enabled ? elec_check(s, g, err) : NS_OK;
+  if (s->membrane.enabled) {
+    int rc = elec_check(s, g, err);
+    if (rc) return rc;
+  }
+  if (s->mechanics.enabled) {
+    MechParams p;
+    return mechs_params(&p, s, g, err);
+  }
+  return NS_OK;
+}
+
+typedef struct {
+  Elec *e;
+  Mechs *m;
+  hid_t out;
+  int nsnap;
+} Run;
+
+static int snapshot(Run *r, double t_ms) {
+  int rc = 0;
+  char path[64], tt[64];
+  if (r->e) rc |= elec_snapshot(r->e, r->out, r->nsnap, t_ms);
+  if (r->m) rc |= mechs_snapshot(r->m, r->out, r->nsnap);
+  snprintf(path, sizeof path, "/fields/%06d", r->nsnap);
+  snprintf(tt, sizeof tt, "%.9g", t_ms);
+  if (!rc) rc = io_attr_str(r->out, path, "time_ms_text", tt);
+  r->nsnap++;
+  return rc ? NS_ERR_IO : NS_OK;
+}
+
+/* Advance modules from step n to n+1 of length dt; the mechanics solves when its load moved. */
+static int advance(Run *r, double t, double t1, NsTimers *tm, NsError *err) {
+  int rc = NS_OK;
+  if (r->e) rc = elec_step(r->e, t, tm, err);
+  if (!rc && r->m && mechs_load_changes(r->m, t, t1)) rc = mechs_advance(r->m, t1, tm, err);
+  return rc;
 }
 
 int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const SimOptions *o,
             NsError *err) {
-  if (!s->membrane.enabled) return NS_OK;
-  Elec *e = NULL;
+  if (!s->membrane.enabled && !s->mechanics.enabled) return NS_OK;
+  Run r = {.out = out};
   int te = ns_timer_id(o->timers, "setup");
   ns_timer_start(o->timers, te);
-  int rc = elec_create(&e, s, g, err);
+  int rc = s->membrane.enabled ? elec_create(&r.e, s, g, err) : NS_OK;
+  if (!rc && s->mechanics.enabled) rc = mechs_create(&r.m, s, g, err);
   ns_timer_stop(o->timers, te);
-  if (rc) {
-    elec_destroy(e);
-    return rc;
-  }
-  double dt = elec_dt_ms(e), t_end = s->scene.t_end_ms;
-  long steps = (long)ceil(t_end / dt - 1e-9);
-  double probe_dt = s->output.probe_interval_ms, snap_dt = s->output.snapshot_interval_ms;
-  long next_probe = 1, next_snap = 1;
-  int nsnap = 0, tobs = ns_timer_id(o->timers, "probes"), tout = ns_timer_id(o->timers, "output");
+  double t_end = s->scene.t_end_ms, probe_dt = s->output.probe_interval_ms;
+  double snap_dt = s->output.snapshot_interval_ms;
+  /* The electrical step drives the loop; without it the probe interval does. */
+  double dt = r.e ? elec_dt_ms(r.e) : probe_dt;
+  long steps = (long)ceil(t_end / dt - 1e-9), next_probe = 1, next_snap = 1;
+  int tobs = ns_timer_id(o->timers, "probes"), tout = ns_timer_id(o->timers, "output");
   NsProgress pr;
   ns_progress_begin(&pr, s->scene.name, (double)steps, o->quiet);
-  elec_observe(e, 0.0, 1);
-  if (snap_dt > 0) rc = elec_snapshot(e, out, nsnap++, 0.0);
+  if (!rc) {
+    if (r.e) elec_observe(r.e, 0.0, 1);
+    if (r.m) mechs_observe(r.m, 0.0, 1);
+    if (snap_dt > 0) rc = snapshot(&r, 0.0);
+  }
   for (long n = 0; n < steps && !rc; n++) {
     double t = n * dt, t1 = (n + 1) * dt;
-    if ((rc = elec_step(e, t, o->timers, err))) break;
+    if (t1 > t_end) t1 = t_end;
+    if ((rc = advance(&r, t, t1, o->timers, err))) break;
     int record = t1 >= next_probe * probe_dt - 1e-9 * dt;
     if (record) next_probe = (long)floor(t1 / probe_dt + 1e-9) + 1;
     ns_timer_start(o->timers, tobs);
-    elec_observe(e, t1, record);
+    if (r.e) elec_observe(r.e, t1, record);
+    if (r.m && (record || n + 1 == steps)) mechs_observe(r.m, t1, record);
     ns_timer_stop(o->timers, tobs);
     if (snap_dt > 0 && t1 >= next_snap * snap_dt - 1e-9 * dt) {
       next_snap = (long)floor(t1 / snap_dt + 1e-9) + 1;
       ns_timer_start(o->timers, tout);
-      if (elec_snapshot(e, out, nsnap++, t1)) rc = NS_ERR_IO;
+      rc = snapshot(&r, t1);
       ns_timer_stop(o->timers, tout);
+      if (rc) snprintf(err->msg, sizeof err->msg, "writing a field snapshot failed (disk full?)");
     }
     if ((n & 255) == 0) ns_progress_update(&pr, (double)n);
   }
   if (!rc) {
     ns_progress_end(&pr);
     ns_timer_start(o->timers, tout);
-    if ((snap_dt == 0 && elec_snapshot(e, out, nsnap++, steps * dt)) || elec_write(e, out)) {
-      snprintf(err->msg, sizeof err->msg, "writing probes failed (disk full?)");
+    if ((snap_dt == 0 && snapshot(&r, t_end)) || (r.e && elec_write(r.e, out)) ||
+        (r.m && mechs_write(r.m, out))) {
+      snprintf(err->msg, sizeof err->msg, "writing the results failed (disk full?)");
       rc = NS_ERR_IO;
     }
     ns_timer_stop(o->timers, tout);
-    elec_summary(e, s, sum);
-  } else if (rc == NS_ERR_IO) {
-    snprintf(err->msg, sizeof err->msg, "writing a field snapshot failed (disk full?)");
+    if (r.e) elec_summary(r.e, s, sum);
+    if (r.m) mechs_summary(r.m, sum);
   }
-  elec_destroy(e);
+  elec_destroy(r.e);
+  mechs_destroy(r.m);
   return rc;
 }
 
 void sim_describe(FILE *f, const Scene *s, const Geometry *g) {
   if (s->membrane.enabled) elec_describe(f, s, g);
   else fprintf(f, "electrical: off ([membrane] enabled = false)\n");
-  fprintf(f, "mechanics: not in this build yet (issue 4)\n");
+  if (s->mechanics.enabled) mechs_describe(f, s, g);
+  else fprintf(f, "mechanics: off ([mechanics] enabled = false)\n");
 }

@@ -422,12 +422,10 @@ int elec_snapshot(const Elec *e, hid_t out, int index, double t_ms) {
     int k = (int)(c / ((ptrdiff_t)g->grid.nx * g->grid.ny));
     vc[c] = g->owner[c] >= 0 ? e->v[g->owner[c] * e->cable.ld + k] : 0.0;
   }
-  char path[128], tt[64];
+  (void)t_ms;
+  char path[128];
   snprintf(path, sizeof path, "/fields/%06d/V_mV", index);
   int rc = io_write_f64(out, path, vc, (size_t)g->grid.ncell, "mV");
-  snprintf(path, sizeof path, "/fields/%06d", index);
-  snprintf(tt, sizeof tt, "%.9g", t_ms);
-  if (!rc) rc = io_attr_str(out, path, "time_ms_text", tt);
   ns_free(vc);
   return rc;
 }
@@ -499,17 +497,24 @@ void elec_describe(FILE *out, const Scene *s, const Geometry *g) {
   const Cable *c = &e->cable;
   double dt = e->dt, gmax = s->membrane.gNa_mS_cm2 + s->membrane.gK_mS_cm2 + s->membrane.gL_mS_cm2;
   double dt_mem = 2 * s->membrane.cm_uF_cm2 / gmax; /* explicit-in-I bound, all channels open */
-  int stages = dt <= c->dt_expl ? 1 : cable_rkl2_stages(dt, c->dt_expl);
-  if (s->cable.rkl2_stages > stages) stages = s->cable.rkl2_stages;
+  int method = s->cable.method, implicit = method == CABLE_IMPLICIT || method == CABLE_CN;
+  int stages = implicit || (method == CABLE_AUTO && dt <= c->dt_expl) || method == CABLE_EXPLICIT
+                   ? 1 : cable_rkl2_stages(dt, c->dt_expl);
+  if (stages > 1 && s->cable.rkl2_stages > stages) stages = s->cable.rkl2_stages;
   long steps = (long)ceil(s->scene.t_end_ms / dt - 1e-9);
   double nodes = (double)c->nf * c->n;
+  static const char *mname[] = {"explicit step", "explicit step (refused above the limit)",
+                                "RKL2 super-steps", "backward Euler (implicit)",
+                                "Crank-Nicolson (implicit)"};
+  int shown = method == CABLE_AUTO ? (stages > 1 ? 2 : 0) : method;
   fprintf(out, "electrical: %td membrane patches, %d cables x %d nodes, gates %s%s\n",
           g->patches.n, c->nf, c->n, (const char *[]){"Rush-Larsen", "forward Euler", "Strang RL2"}[e->scheme],
           e->fast ? " (fast kernel)" : "");
   fprintf(out, "  membrane step dt = %.6g ms; C/g limit with every channel open 2C/(gNa+gK+gL) "
           "= %.4g ms%s\n", dt, dt_mem, dt > dt_mem ? "  (WARNING: dt above it; V may oscillate)" : "");
-  fprintf(out, "  cable explicit limit %.4g ms (at fibre #%d slice %d); %s\n", c->dt_expl,
-          c->crit_fibre + 1, c->crit_node, stages == 1 ? "explicit step" : "RKL2 super-steps");
+  fprintf(out, "  cable explicit limit %.4g ms (at fibre #%d slice %d); %s%s\n", c->dt_expl,
+          c->crit_fibre + 1, c->crit_node, mname[shown],
+          method == CABLE_EXPLICIT && dt > c->dt_expl ? ": dt is above the limit, the run is refused" : "");
   if (stages > 1)
     fprintf(out, "  RKL2: %d stages per membrane step (bound dt_expl (s^2+s-2)/4 = %.4g ms)\n",
             stages, c->dt_expl * (stages * (double)stages + stages - 2) / 4);

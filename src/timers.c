@@ -2,6 +2,7 @@
 #include "nervesim/timers.h"
 
 #include <string.h>
+#include <sys/resource.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -31,6 +32,10 @@ void ns_timers_print(FILE *f, const NsTimers *t, double wall) {
   fprintf(f, "%-22s %10s %10.3f %12s %6.1f%%\n", "(other)", "", wall - sum, "",
           wall > 0 ? 100 * (wall - sum) / wall : 0.0);
   fprintf(f, "%-22s %10s %10.3f\n", "total wall", "", wall);
+  /* memory high-water mark of the whole process (Linux: ru_maxrss in KiB) */
+  struct rusage ru;
+  if (!getrusage(RUSAGE_SELF, &ru))
+    fprintf(f, "%-22s %10s %10.1f MiB\n", "max RSS", "", (double)ru.ru_maxrss / 1024.0);
 }
 
 void ns_progress_begin(NsProgress *p, const char *label, double total, int quiet) {

@@ -1,5 +1,6 @@
-/* Cable numerics: eigenmode decay, Gaussian spreading (spatial order), RKL2 temporal order
- * against the matrix exponential, stability limit refusal, charge conservation on a graded
+/* Cable numerics: eigenmode decay, Gaussian spreading (spatial order), RKL2, backward Euler
+ * and Crank-Nicolson temporal order against the matrix exponential, stability limit refusal,
+ * unconditional stability of the implicit steps, charge conservation on a graded
  * two-material cable, point-injection input resistance. Squid values: physics.md (c), (f) 8. */
 #include <math.h>
 #include <setjmp.h>
@@ -277,7 +278,9 @@ static void test_stability_limit(void **st) {
 
 static void test_charge_conservation(void **st) {
   (void)st;
-  for (int m = 0; m < 2; m++) {
+  static const char *name[] = {"explicit", "RKL2", "backward Euler", "Crank-Nicolson"};
+  static const CableMethod meth[] = {CABLE_EXPLICIT, CABLE_RKL2, CABLE_IMPLICIT, CABLE_CN};
+  for (int m = 0; m < 4; m++) {
     Cable c;
     make_graded(&c, 0, 0);
     double *v = cable_alloc_field(&c), *src = cable_alloc_field(&c), scale = 0;
@@ -286,9 +289,10 @@ static void test_charge_conservation(void **st) {
     for (int k = 0; k < c.n; k++) scale += c.cap[k] * fabs(v[k]);
     const double q0 = cable_charge(&c, v, -1);
     NsError err;
-    const CableMethod me = m ? CABLE_RKL2 : CABLE_EXPLICIT;
-    const double dt = m ? 0.01 : 0.9 * c.dt_expl;
-    const int ops = m ? 1100 * cable_rkl2_stages(dt, c.dt_expl) : 1100; /* operator applications */
+    const CableMethod me = meth[m];
+    /* implicit: a step 1e3 x the explicit limit (one solve per step) */
+    const double dt = m == 0 ? 0.9 * c.dt_expl : m == 1 ? 0.01 : 1e3 * c.dt_expl;
+    const int ops = m == 1 ? 1100 * cable_rkl2_stages(dt, c.dt_expl) : 1100; /* operator applications */
     for (int s = 0; s < 1000; s++) assert_int_equal(cable_step(&c, v, NULL, dt, me, NULL, &err), NS_OK);
     const double dq = fabs(cable_charge(&c, v, -1) - q0) / scale;
     /* with an injected current the charge grows by exactly I t */
@@ -296,12 +300,134 @@ static void test_charge_conservation(void **st) {
     const double q1 = cable_charge(&c, v, -1);
     for (int s = 0; s < 100; s++) assert_int_equal(cable_step(&c, v, src, dt, me, NULL, &err), NS_OK);
     const double dqi = fabs(cable_charge(&c, v, -1) - q1 - 0.2 * 100 * dt) / scale;
-    printf("graded two-material cable, %s: relative charge drift %.2e (sealed), %.2e (injected),"
-           " round-off bound %.1e\n", m ? "RKL2" : "explicit", dq, dqi, 2.2e-16 * ops);
+    printf("graded two-material cable, %s (dt = %.3g x limit): relative charge drift %.2e "
+           "(sealed), %.2e (injected), round-off bound %.1e\n", name[m], dt / c.dt_expl, dq,
+           dqi, 2.2e-16 * ops);
     assert_true(dq < 2.2e-16 * ops && dqi < 2.2e-16 * ops); /* ~1 ulp per operator application */
     ns_free(v); ns_free(src);
     cable_destroy(&c);
   }
+}
+
+/* Backward Euler (order 1) and Crank-Nicolson (order 2) against the matrix exponential on
+ * the graded passive cable (slow modes + the steady response to a frozen source, as the
+ * RKL2 test), three step sizes; at a small step both agree with RKL2. */
+static double *run_field(Cable *c, const double *u0, const double *src, double T, int N,
+                         CableMethod m) {
+  double *v = cable_alloc_field(c);
+  memcpy(v, u0, (size_t)c->n * sizeof *v);
+  NsError err;
+  for (int s = 0; s < N; s++) assert_int_equal(cable_step(c, v, src, T / N, m, NULL, &err), NS_OK);
+  return v;
+}
+
+static void test_theta_order(void **st) {
+  (void)st;
+  Cable c;
+  make_graded(&c, 1, 0);
+  const double T = 2.0;
+  double u0[64], src[64], ex[64];
+  for (int k = 0; k < c.n; k++) src[k] = 0.02 * c.cap[k] * exp(-pow(c.zc[k] - 1.5, 2) / 0.5);
+  smooth_problem(&c, src, T, u0, ex);
+  static const CableMethod meth[] = {CABLE_IMPLICIT, CABLE_CN};
+  double ebe = 0.0;
+  for (int mi = 0; mi < 2; mi++) {
+    double e[3];
+    CableStepInfo info;
+    NsError err;
+    double *v = cable_alloc_field(&c);
+    memcpy(v, u0, (size_t)c.n * sizeof *v);
+    assert_int_equal(cable_step(&c, v, src, 0.2, meth[mi], &info, &err), NS_OK);
+    assert_int_equal(info.method, meth[mi]);
+    assert_int_equal(info.stages, 1);
+    ns_free(v);
+    for (int i = 0; i < 3; i++) e[i] = run_err(&c, u0, src, ex, T, 10 << i, meth[mi], NULL);
+    const double p1 = log2(e[0] / e[1]), p2 = log2(e[1] / e[2]), want = mi ? 2.0 : 1.0;
+    printf("%s (dt_expl=%.3e ms, dt up to %.0f x): max err %.3e %.3e %.3e at dt = "
+           "0.2/0.1/0.05 ms, order %.3f %.3f\n", mi ? "Crank-Nicolson" : "backward Euler",
+           c.dt_expl, 0.2 / c.dt_expl, e[0], e[1], e[2], p1, p2);
+    assert_true(fabs(p1 - want) < 0.1 && fabs(p2 - want) < 0.1);
+    if (!mi) ebe = e[0];
+  }
+  /* dt = 2 us: BE, CN and RKL2 agree (BE to its O(dt) error) */
+  const int N = 1000;
+  double *vr = run_field(&c, u0, src, T, N, CABLE_RKL2);
+  double *vb = run_field(&c, u0, src, T, N, CABLE_IMPLICIT);
+  double *vc = run_field(&c, u0, src, T, N, CABLE_CN);
+  double db = 0, dc = 0, er = 0;
+  for (int k = 0; k < c.n; k++) {
+    db = fmax(db, fabs(vb[k] - vr[k])); dc = fmax(dc, fabs(vc[k] - vr[k]));
+    er = fmax(er, fabs(vr[k] - ex[k]));
+  }
+  printf("dt = 2 us: |BE - RKL2| %.3e, |CN - RKL2| %.3e, |RKL2 - exact| %.3e mV\n", db, dc, er);
+  assert_true(db < 1.1 * ebe * (T / N) / 0.2); /* BE: its O(dt) error, scaled from dt = 0.2 */
+  assert_true(dc < 2e-5 && er < 1e-5);
+  ns_free(vr); ns_free(vb); ns_free(vc);
+  cable_destroy(&c);
+}
+
+/* At 1e4 x the explicit limit: the stiffest sealed mode cos(pi (n-1)(k+1/2)/n) is damped by
+ * exactly 1/(1 + l dt) per backward-Euler step and multiplied by (1 - l dt/2)/(1 + l dt/2)
+ * ~ -1 per Crank-Nicolson step (A-stable only: it rings); rough random data decay
+ * monotonically in the max norm and in energy under BE, CN keeps the energy bounded. */
+static void test_implicit_stability(void **st) {
+  (void)st;
+  const int n = 100;
+  Cable c;
+  make(&c, 1, n, 1.0, 0, CABLE_END_SEALED, CABLE_END_SEALED);
+  const double dt = 1e4 * c.dt_expl, g = c.gf[1], C = c.cap[0];
+  const double lam = 2.0 * g / C * (1.0 - cos(PI * (n - 1) / n));
+  double *v = cable_alloc_field(&c), phi[100];
+  NsError err;
+  for (int mi = 0; mi < 2; mi++) {
+    const CableMethod me = mi ? CABLE_CN : CABLE_IMPLICIT;
+    const double want = mi ? (1.0 - 0.5 * lam * dt) / (1.0 + 0.5 * lam * dt) : 1.0 / (1.0 + lam * dt);
+    double a_prev = 0.0, worst = 0.0, got = 0.0;
+    for (int k = 0; k < n; k++) {
+      phi[k] = cos(PI * (n - 1) * (k + 0.5) / n);
+      v[k] = c.op.v_bc + phi[k];
+      a_prev += phi[k] * phi[k];
+    }
+    const double nrm = a_prev;
+    a_prev = 1.0;
+    /* BE: one step (the next would measure round-off below the 5e-5 factor); CN: three */
+    for (int s = 0; s < (mi ? 3 : 1); s++) {
+      assert_int_equal(cable_step(&c, v, NULL, dt, me, NULL, &err), NS_OK);
+      double a = 0.0;
+      for (int k = 0; k < n; k++) a += (v[k] - c.op.v_bc) * phi[k];
+      a /= nrm;
+      got = a / a_prev;
+      worst = fmax(worst, fabs(got / want - 1.0));
+      a_prev = a;
+    }
+    printf("%s at 1e4 x limit: stiffest-mode factor per step %.9e (exact %.9e, rel err %.1e)\n",
+           mi ? "Crank-Nicolson" : "backward Euler", got, want, worst);
+    assert_true(worst < 1e-8);
+    if (mi) assert_true(want < -0.999); /* CN rings: the sign flips, hardly damped */
+    /* rough data */
+    srand(5);
+    for (int k = 0; k < n; k++) v[k] = c.op.v_bc + ((k % 2) ? 1.0 : -1.0) * rand() / RAND_MAX;
+    double mx_prev = INFINITY, en_prev = INFINITY, mx_all = 0.0;
+    int mono = 1, bounded = 1;
+    for (int s = 0; s < 200; s++) {
+      assert_int_equal(cable_step(&c, v, NULL, dt, me, NULL, &err), NS_OK);
+      double mx = 0.0, en = 0.0;
+      for (int k = 0; k < n; k++) {
+        const double d = v[k] - c.op.v_bc;
+        mx = fmax(mx, fabs(d)); en += c.cap[k] * d * d;
+      }
+      if (!(mx <= mx_prev)) mono = 0;
+      if (!(en <= en_prev * (1 + 1e-12))) bounded = 0; /* C-norm: non-increasing for both */
+      mx_prev = mx; en_prev = en; mx_all = fmax(mx_all, mx);
+    }
+    printf("  rough data (|V - rest| <= 1), 200 steps: max |V - rest| %.3e at the end, %.3e over "
+           "the run; max norm monotone %d, energy non-increasing %d\n", mx_prev, mx_all, mono,
+           bounded);
+    assert_true(bounded);
+    if (!mi) assert_true(mono);
+  }
+  ns_free(v);
+  cable_destroy(&c);
 }
 
 /* Steady point injection at the sealed end node (x = h/2) of a sealed passive cable. */
@@ -342,7 +468,8 @@ int main(void) {
       cmocka_unit_test(test_eigenmode_decay),      cmocka_unit_test(test_gaussian_spatial_order),
       cmocka_unit_test(test_rkl2_order),           cmocka_unit_test(test_rkl2_stability_bound),
       cmocka_unit_test(test_stability_limit),      cmocka_unit_test(test_charge_conservation),
-      cmocka_unit_test(test_point_injection),
+      cmocka_unit_test(test_point_injection),      cmocka_unit_test(test_theta_order),
+      cmocka_unit_test(test_implicit_stability),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

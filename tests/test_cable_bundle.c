@@ -1,6 +1,7 @@
 /* Cable bundle tests: ephaptic N+1 coupling (independence when off, charge, sign of the
- * response, grounded limit, stability), harmonic-mean faces, stimulus profiles and pulses,
- * patch-current gather, thread-count invariance, conduction-velocity helper. */
+ * response, grounded limit, stability), the implicit (block-tridiagonal) ephaptic steps,
+ * harmonic-mean faces, stimulus profiles and pulses, patch-current gather, thread-count
+ * invariance, conduction-velocity helper. */
 #include <math.h>
 #include <omp.h>
 #include <setjmp.h>
@@ -62,8 +63,9 @@ static double run(Cable *c, double *v, int sf, double dt, int nsteps, CableMetho
 
 static void test_ephaptic_off_independent(void **st) {
   (void)st;
-  for (int m = 0; m < 2; m++) {
-    const CableMethod me = m ? CABLE_RKL2 : CABLE_EXPLICIT;
+  static const CableMethod meth[] = {CABLE_EXPLICIT, CABLE_RKL2, CABLE_IMPLICIT, CABLE_CN};
+  for (int m = 0; m < 4; m++) { /* implicit: 4 fibres interleaved in one sweep vs one alone */
+    const CableMethod me = meth[m];
     Cable b, one;
     make_bundle(&b, NF, N, 0, 0, 1, 0);
     make_bundle(&one, 1, N, 0, 0, 1, 2); /* fibre #3 alone (same radius) */
@@ -179,6 +181,82 @@ static void test_ephaptic_stability(void **st) {
   cable_destroy(&c); cable_destroy(&g);
 }
 
+/* Implicit ephaptic steps (block Thomas, nf x nf pivots): agree with the explicit ephaptic
+ * run at small steps (BE to first order in dt), conserve charge per fibre and in total at
+ * 1e3 x the explicit limit, tend to the grounded Thomas solve as r_e -> 0. */
+static void test_ephaptic_implicit(void **st) {
+  (void)st;
+  Cable c;
+  make_bundle(&c, NF, N, 1, 70.0, 1, 0);
+  double *ve = cable_alloc_field(&c), *vi = cable_alloc_field(&c), d[3];
+  cable_fill_rest(&c, ve, c.op.v_bc);
+  const int nfe = (int)ceil(0.01 / (0.9 * c.dt_expl));
+  run(&c, ve, 2, 0.01 / nfe, 40 * nfe, CABLE_EXPLICIT);
+  for (int i = 0; i < 3; i++) { /* BE at 2 us and 1 us, CN at 10 us; all over 0.4 ms */
+    const int sub = i == 0 ? 5 : i == 1 ? 10 : 1;
+    cable_fill_rest(&c, vi, c.op.v_bc);
+    run(&c, vi, 2, 0.01 / sub, 40 * sub, i < 2 ? CABLE_IMPLICIT : CABLE_CN);
+    d[i] = 0.0;
+    for (ptrdiff_t j = 0; j < NF * c.ld; j++) d[i] = fmax(d[i], fabs(vi[j] - ve[j]));
+  }
+  /* the neighbour's ephaptic response (fibre 1) is resolved too */
+  double r1 = 0.0, d1 = 0.0;
+  for (int k = 0; k < N; k++) {
+    r1 = fmax(r1, fabs(ve[k] - c.op.v_bc)); d1 = fmax(d1, fabs(vi[k] - ve[k]));
+  }
+  printf("ephaptic implicit vs explicit (%d sub-steps of 10 us) at 0.4 ms: max diff BE 2 us "
+         "%.3e, BE 1 us %.3e (ratio %.2f), CN 10 us %.3e mV; fibre 1 response %.3e, CN diff "
+         "%.3e\n", nfe, d[0], d[1], d[0] / d[1], d[2], r1, d1);
+  assert_true(fabs(d[0] / d[1] - 2.0) < 0.2 && d[1] < 1e-2 && d[2] < 1e-4);
+  assert_true(d1 < 1e-2 * r1);
+  cable_destroy(&c);
+  /* charge: no leak, a step 1e3 x the limit */
+  make_bundle(&c, NF, N, 1, 70.0, 0, 0);
+  srand(9);
+  for (int f = 0; f < NF; f++)
+    for (int k = 0; k < N; k++) vi[f * c.ld + k] = c.op.v_bc + 20.0 * rand() / RAND_MAX;
+  double q0[NF], scale = 0.0;
+  for (int f = 0; f < NF; f++) q0[f] = cable_charge(&c, vi, f);
+  for (ptrdiff_t j = 0; j < NF * c.ld; j++) scale += c.cap[j] * fabs(vi[j]);
+  const double dt = 1e3 * c.dt_expl;
+  NsError err;
+  for (int m = 0; m < 2; m++) {
+    for (int s = 0; s < 200; s++)
+      assert_int_equal(cable_step(&c, vi, NULL, dt, m ? CABLE_CN : CABLE_IMPLICIT, NULL, &err), NS_OK);
+    double worst = 0.0;
+    for (int f = 0; f < NF; f++) worst = fmax(worst, fabs(cable_charge(&c, vi, f) - q0[f]) / scale);
+    printf("ephaptic %s, 200 steps of %.0f x limit: worst per-fibre relative charge drift %.2e\n",
+           m ? "CN" : "BE", dt / c.dt_expl, worst);
+    assert_true(worst < 2.2e-16 * 400);
+  }
+  /* the step 1e4 x the limit stays bounded, BE decays */
+  double e0 = 0.0, e1 = 0.0;
+  for (ptrdiff_t j = 0; j < NF * c.ld; j++) e0 += c.cap[j] * pow(vi[j] - c.op.v_bc, 2);
+  for (int s = 0; s < 50; s++)
+    assert_int_equal(cable_step(&c, vi, NULL, 1e4 * c.dt_expl, CABLE_IMPLICIT, NULL, &err), NS_OK);
+  for (ptrdiff_t j = 0; j < NF * c.ld; j++) e1 += c.cap[j] * pow(vi[j] - c.op.v_bc, 2);
+  assert_true(e1 <= e0);
+  cable_destroy(&c);
+  /* r_e -> 0: the block solve tends to the grounded per-fibre solve, linearly in r_e */
+  Cable g;
+  make_bundle(&g, NF, N, 0, 0, 1, 0);
+  cable_fill_rest(&g, ve, g.op.v_bc);
+  run(&g, ve, 2, 0.01, 40, CABLE_IMPLICIT);
+  for (int i = 0; i < 2; i++) {
+    make_bundle(&c, NF, N, 1, i ? 1e-3 : 1e-2, 1, 0);
+    cable_fill_rest(&c, vi, c.op.v_bc);
+    run(&c, vi, 2, 0.01, 40, CABLE_IMPLICIT);
+    d[i] = 0.0;
+    for (ptrdiff_t j = 0; j < NF * c.ld; j++) d[i] = fmax(d[i], fabs(vi[j] - ve[j]));
+    cable_destroy(&c);
+  }
+  printf("ephaptic BE -> grounded BE as r_e -> 0: max diff %.3e, %.3e, ratio %.2f\n", d[0], d[1],
+         d[0] / d[1]);
+  assert_true(fabs(d[0] / d[1] - 10.0) < 0.5);
+  cable_destroy(&g);
+  ns_free(ve); ns_free(vi);
+}
+
 /* Clamped z=0, sealed z=L, no membrane, two materials and graded slices: the steady voltage
  * at the last node is I x the series resistance, exactly, only with harmonic-mean faces. */
 static void test_harmonic_faces(void **st) {
@@ -282,9 +360,38 @@ static void test_gather_and_threads(void **st) {
     for (int s = 0; s < 5; s++) {
       assert_int_equal(cable_step(&c, v[t], src, 0.01, CABLE_RKL2, NULL, &err), NS_OK);
       assert_int_equal(cable_step(&c, v[t], src, 0.5 * c.dt_expl, CABLE_EXPLICIT, NULL, &err), NS_OK);
+      assert_int_equal(cable_step(&c, v[t], src, 0.01, CABLE_IMPLICIT, NULL, &err), NS_OK);
+      assert_int_equal(cable_step(&c, v[t], src, 0.01, CABLE_CN, NULL, &err), NS_OK);
     }
   }
   assert_memory_equal(v[0], v[1], NF * c.ld * sizeof(double));
+  ns_free(v[0]); ns_free(v[1]);
+  cable_destroy(&c);
+  /* grounded, 7 fibres x 1500 nodes: the Thomas sweeps run on threads over fibre pairs, 4
+   * fibres interleaved serially; both match each fibre solved alone, bit for bit */
+  make_bundle(&c, 7, 1500, 0, 0, 1, 0);
+  Cable one;
+  for (int t = 0; t < 2; t++) {
+    omp_set_num_threads(t + 1);
+    v[t] = cable_alloc_field(&c);
+    cable_fill_rest(&c, v[t], c.op.v_bc);
+    NsError err;
+    for (int s = 0; s < 5; s++)
+      assert_int_equal(cable_step(&c, v[t], src, 0.01, s % 2 ? CABLE_CN : CABLE_IMPLICIT, NULL, &err), NS_OK);
+  }
+  assert_memory_equal(v[0], v[1], 7 * c.ld * sizeof(double));
+  for (int f = 0; f < 7; f++) { /* same radius as fibre f: first = f */
+    make_bundle(&one, 1, 1500, 0, 0, 1, f);
+    double *w = cable_alloc_field(&one), *s1 = cable_alloc_field(&one);
+    memcpy(s1, src + f * c.ld, 1500 * sizeof(double));
+    cable_fill_rest(&one, w, one.op.v_bc);
+    NsError err;
+    for (int s = 0; s < 5; s++)
+      assert_int_equal(cable_step(&one, w, s1, 0.01, s % 2 ? CABLE_CN : CABLE_IMPLICIT, NULL, &err), NS_OK);
+    assert_memory_equal(w, v[1] + f * c.ld, 1500 * sizeof(double));
+    ns_free(w); ns_free(s1);
+    cable_destroy(&one);
+  }
   ns_free(v[0]); ns_free(v[1]); ns_free(src); ns_free(is);
   free(ptr); free(ar); free(j);
   cable_destroy(&c);
@@ -330,6 +437,7 @@ int main(void) {
       cmocka_unit_test(test_ephaptic_grounded_limit),  cmocka_unit_test(test_ephaptic_stability),
       cmocka_unit_test(test_harmonic_faces),           cmocka_unit_test(test_stimulus),
       cmocka_unit_test(test_gather_and_threads),       cmocka_unit_test(test_conduction_velocity),
+      cmocka_unit_test(test_ephaptic_implicit),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

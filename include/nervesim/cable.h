@@ -1,5 +1,6 @@
 /* nervesim cable: one intracellular node per grid z-slice per fibre, axial diffusion of the
- * transmembrane potential, explicit and RKL2 super-time-stepping, optional ephaptic coupling
+ * transmembrane potential, explicit, RKL2 super-time-stepping, or implicit (backward Euler,
+ * Crank-Nicolson) steps, optional ephaptic coupling
  * through a shared extracellular line (N+1 cable bundle). DESIGN §2-§3; physics.md (c), (e).
  *
  * Units (HH "electrophysiology" units, consistent without factors):
@@ -27,7 +28,19 @@
 #include "nervesim/scene.h"
 
 typedef enum { CABLE_END_SEALED = 0, CABLE_END_CLAMPED = 1 } CableEnd;
-typedef enum { CABLE_AUTO = 0, CABLE_EXPLICIT = 1, CABLE_RKL2 = 2 } CableMethod;
+/* CABLE_AUTO: explicit when dt <= dt_expl (and no fixed rkl2_stages), else RKL2.
+ * CABLE_IMPLICIT: backward Euler, first order, L-stable (stiff modes are damped, every
+ *   mode decays monotonically at any dt): the natural partner of the first-order
+ *   Rush-Larsen membrane splitting, and what NEURON users know (secondorder = 0).
+ * CABLE_CN: Crank-Nicolson, second order, only A-stable: a mode with lambda dt >> 1 is
+ *   multiplied by (1 - lambda dt/2)/(1 + lambda dt/2) ~ -1 per step, i.e. it rings
+ *   (alternating sign, hardly damped). With dt = 10 us on 0.25 um slices (lambda_max dt ~
+ *   3e4) sharp fronts and the first step after a stimulus onset oscillate node to node; use
+ *   it for smooth problems, and note the operator splitting with the membrane is first
+ *   order anyway. Both refactor from the current invc on every step (see cable_step). */
+typedef enum {
+  CABLE_AUTO = 0, CABLE_EXPLICIT = 1, CABLE_RKL2 = 2, CABLE_IMPLICIT = 3, CABLE_CN = 4
+} CableMethod;
 
 /* Inputs. Every per-node array is nf*n, row-major (fibre f, slice k at f*n+k), NULL = default. */
 typedef struct {
@@ -77,11 +90,13 @@ typedef struct {
   int rkl2_stages;     /* fixed stage count or 0 */
   double *work[4];     /* RKL2 buffers (nf*ld each) */
   double *halo;        /* in-place explicit step: block-edge values */
+  double *ws_theta;    /* implicit steps: cable_theta_ws_len(&op) doubles (grounded 2 fields;
+                          ephaptic n nf^2 + n nf + nf^2 + 4 nf: the block-Thomas factors) */
 } Cable;
 
 typedef struct {
-  int method;          /* CABLE_EXPLICIT or CABLE_RKL2, what was run */
-  int stages;          /* 1 for explicit */
+  int method;          /* CABLE_EXPLICIT, CABLE_RKL2, CABLE_IMPLICIT or CABLE_CN: what ran */
+  int stages;          /* RKL2 stages; 1 for explicit and implicit */
   double dt_expl_ms, dt_ms;
 } CableStepInfo;
 
@@ -102,7 +117,10 @@ void cable_rkl2_coeffs(int s, int j, double *mu, double *nu, double *mut, double
 
 /* Advance v (nf*ld, in place) by dt_ms with src (nf*ld uA, may be NULL) frozen.
  * CABLE_EXPLICIT refuses dt > dt_expl; CABLE_RKL2 always super-steps; CABLE_AUTO picks
- * explicit when dt <= dt_expl. NS_ERR_NUMERIC also when a non-finite value appears. */
+ * explicit when dt <= dt_expl; CABLE_IMPLICIT / CABLE_CN take any dt (one linear solve,
+ * factorised afresh from the current invc each call, so rescaling c->invc between steps,
+ * as the time loop does for voltage-dependent capacitance, needs no notification).
+ * NS_ERR_NUMERIC also when a non-finite value appears. */
 int cable_step(Cable *c, double *v, const double *src, double dt_ms, CableMethod m,
                CableStepInfo *info, NsError *err);
 
@@ -168,6 +186,14 @@ int cable_cv_probe_result(const CableCvProbe *p, double *cv_m_s);
 ptrdiff_t cable_kernel_fe(const CableOp *op, const double *src, double dt, double *v,
                           double *halo);
 ptrdiff_t cable_halo_len(const CableOp *op);
+/* theta-method step in place (theta = 1 backward Euler, 1/2 Crank-Nicolson), delta form
+ * (C/(theta dt) + A) dV = r(V)/theta, V += dV, r = the explicit right-hand side in uA and A
+ * the SPD conductance matrix. Grounded: Thomas per fibre (threads over fibres above
+ * CABLE_PAR_MIN nodes); ephaptic: serial block Thomas, nf x nf Cholesky pivots. Factorised
+ * on every call from op->invc. ws: cable_theta_ws_len(op) doubles of scratch. */
+ptrdiff_t cable_kernel_theta(const CableOp *op, const double *src, double dt, double theta,
+                             double *v, double *ws);
+ptrdiff_t cable_theta_ws_len(const CableOp *op);
 /* my0 = M(y0), y1 = y0 + mut1_dt my0: RKL2 stage 1. */
 ptrdiff_t cable_kernel_rkl2_first(const CableOp *op, const double *src, double mut1_dt,
                                   const double *y0, double *my0, double *y1);

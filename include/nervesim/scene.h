@@ -81,6 +81,23 @@ typedef struct {
     double point_z_fraction, point_nA;
   } stimulus;
   struct {
+    int enabled;
+    int mode;        /* quasistatic|dynamic */
+    int formulation; /* jaumann|log */
+    int release;     /* force|displacement */
+    double hourglass, max_increment, tol_force, tol_energy, mass_safety, eig_tol;
+    int max_iter;
+    double dt_safety, dt_growth, dt_fixed_ns, mass_scale_dt_ns, bulk_viscosity_linear,
+        bulk_viscosity_quadratic;
+    int history_stride;
+  } mechanics;
+  struct {
+    double E_GPa, nu, density_kg_m3;
+    int hardening;   /* abaqus|literal|elastic */
+    NsList hardening_stress_GPa, hardening_strain;
+    NsList region_E_GPa, region_nu; /* ECM, ICM, myelin; empty = E_GPa, nu everywhere */
+  } material;
+  struct {
     double dt_us;
     int gate_scheme; /* rl|fe|rl2 */
     int fast_kernels;

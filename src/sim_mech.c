@@ -1,0 +1,331 @@
+/* The mechanics side of a scene. The solid is the whole box (ECM, ICM, myelin regions); the
+ * membrane is an interface, so its strain is sampled from the cut cell of each patch. Probes
+ * f<N> record, at the fibre's probe slice, the patch facing +x: radial (ux) and axial (uz)
+ * displacement of the cell centre, its largest principal log strain and plastic strain. */
+#include "sim_mech.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "nervesim/common.h"
+
+enum { MQ_T, MQ_UX, MQ_UZ, MQ_ETOT, MQ_PE, MQ_AREAL, NMQ };
+static const char *MQNAME[NMQ] = {"time_ms", "ux_nm", "uz_nm", "Etot", "PE", "areal_strain"};
+static const char *MQUNIT[NMQ] = {"ms", "nm", "nm", "1", "1", "1"};
+
+struct Mechs {
+  const Geometry *g;
+  MechState st;
+  double on_ms, off_ms, ramp_ms;
+  ptrdiff_t np, *pcell;          /* patch cells (ptrdiff_t for the sampler) */
+  double *pnormal, *eps_log, *areal, *ep; /* per patch, refreshed after each solve */
+  int fresh;                     /* patch samples match the current state */
+  int nprobe, *probe_fibre, nsamp, cap;
+  ptrdiff_t *probe_patch;
+  double *samples;               /* [probe][NMQ][cap] */
+  double *max_pe, *max_etot, *disp_load, *disp_after; /* per fibre */
+  long solves, sweeps;
+};
+
+static void err_set(NsError *err, const char *fmt, ...) {
+  va_list ap;
+  va_start(ap, fmt);
+  vsnprintf(err->msg, sizeof err->msg, fmt, ap);
+  va_end(ap);
+}
+
+MechState *mechs_state(Mechs *m) { return &m->st; }
+
+static void material_from_scene(MechMaterial *mat, const Scene *s, int region, NsError *err,
+                                int *rc) {
+  mech_material_default(mat);
+  mat->E_Pa = (s->material.region_E_GPa.n ? s->material.region_E_GPa.v[region] : s->material.E_GPa) * 1e9;
+  mat->nu = s->material.region_nu.n ? s->material.region_nu.v[region] : s->material.nu;
+  mat->density_kg_m3 = s->material.density_kg_m3;
+  const NsList *sy = &s->material.hardening_stress_GPa, *es = &s->material.hardening_strain;
+  if (s->material.hardening == 2) { /* elastic */
+    mat->npts = 0;
+  } else if (s->material.hardening == 0) { /* abaqus: (stress, plastic strain) */
+    mat->npts = sy->n;
+    for (int i = 0; i < sy->n; i++) mat->sy_Pa[i] = sy->v[i] * 1e9, mat->ep[i] = es->v[i];
+    if (mat->ep[0] != 0) {
+      err_set(err, "[material] hardening = abaqus: the first hardening_strain must be 0 (the "
+              "initial yield point), got %g", mat->ep[0]);
+      *rc = NS_ERR_INPUT;
+    }
+  } else { /* literal: (stress, total strain) */
+    double eps[MECH_MAXPTS], sig[MECH_MAXPTS];
+    for (int i = 0; i < sy->n; i++) eps[i] = es->v[i], sig[i] = sy->v[i] * 1e9;
+    if (mech_material_set_total_strain_table(mat, sy->n, eps, sig)) {
+      err_set(err, "[material] hardening = literal: the table does not give a yield curve");
+      *rc = NS_ERR_INPUT;
+    }
+  }
+}
+
+int mechs_params(MechParams *p, const Scene *s, const Geometry *g, NsError *err) {
+  mech_params_default(p);
+  int rc = NS_OK;
+  p->mode = s->mechanics.mode ? MECH_DYNAMIC : MECH_QUASISTATIC;
+  p->formulation = s->mechanics.formulation ? MECH_FORM_LOG : MECH_FORM_JAUMANN;
+  p->load.release = s->mechanics.release ? MECH_RELEASE_DISPLACEMENT : MECH_RELEASE_FORCE;
+  for (int r = 0; r < MECH_NREGION && !rc; r++) material_from_scene(&p->mat[r], s, r, err, &rc);
+  p->load.on_s = s->load.on_ms * 1e-3;
+  p->load.off_s = s->load.off_ms * 1e-3;
+  p->load.ramp_s = s->load.ramp_ms * 1e-3;
+  p->load.pressure_Pa = s->load.type == NS_LOAD_PRESSURE ? s->load.pressure_kPa * 1e3 : 0.0;
+  p->load.stretch = s->load.type == NS_LOAD_STRETCH;
+  p->load.end_displacement_m = p->load.stretch ? s->load.stretch_percent / 100 * g->bundle.length : 0;
+  p->hourglass_coef = s->mechanics.hourglass;
+  p->qs_max_increment = s->mechanics.max_increment;
+  p->qs_tol_force = s->mechanics.tol_force;
+  p->qs_tol_energy = s->mechanics.tol_energy;
+  p->qs_max_iter = s->mechanics.max_iter;
+  p->qs_mass_safety = s->mechanics.mass_safety;
+  p->eig_tol = s->mechanics.eig_tol;
+  p->dt_safety = s->mechanics.dt_safety;
+  p->dt_growth = s->mechanics.dt_growth;
+  p->dt_fixed_s = s->mechanics.dt_fixed_ns * 1e-9;
+  p->mass_scale_dt_s = s->mechanics.mass_scale_dt_ns * 1e-9;
+  p->bv_lin = s->mechanics.bulk_viscosity_linear;
+  p->bv_quad = s->mechanics.bulk_viscosity_quadratic;
+  p->history_stride = s->mechanics.history_stride;
+  return rc;
+}
+
+/* The probe patch of fibre f: in the probe slice, the patch whose normal is closest to +x. */
+static ptrdiff_t probe_patch(const Geometry *g, int f, int k) {
+  const Patches *p = &g->patches;
+  ptrdiff_t best = -1;
+  for (ptrdiff_t i = p->slice_start[(ptrdiff_t)f * g->grid.nz + k]; i < p->slice_start[(ptrdiff_t)f * g->grid.nz + k + 1]; i++)
+    if (best < 0 || p->nx[i] > p->nx[best]) best = i;
+  return best;
+}
+
+int mechs_create(Mechs **out, const Scene *s, const Geometry *g, NsError *err) {
+  Mechs *m = calloc(1, sizeof *m);
+  *out = m;
+  if (!m) return NS_ERR_MEMORY;
+  m->g = g;
+  m->on_ms = s->load.on_ms, m->off_ms = s->load.off_ms, m->ramp_ms = s->load.ramp_ms;
+  MechParams p;
+  int rc = mechs_params(&p, s, g, err);
+  if (rc) return rc;
+  if ((rc = mech_create(&m->st, &g->grid, &p, g->region))) {
+    err_set(err, "mechanics: %s", m->st.errmsg[0] ? m->st.errmsg : "cannot create the solid");
+    return rc;
+  }
+  ptrdiff_t np = m->np = g->patches.n;
+  m->pcell = malloc((size_t)(np > 0 ? np : 1) * sizeof *m->pcell);
+  m->pnormal = ns_alloc_double(3 * np), m->eps_log = ns_alloc_double(3 * np);
+  m->areal = ns_alloc_double(np), m->ep = ns_alloc_double(np);
+  int nf = g->bundle.nfibre;
+  m->nprobe = s->output.probe_fibres.n ? s->output.probe_fibres.n : nf;
+  m->cap = (int)(s->scene.t_end_ms / s->output.probe_interval_ms) + 3;
+  m->probe_fibre = calloc((size_t)m->nprobe, sizeof(int));
+  m->probe_patch = calloc((size_t)m->nprobe, sizeof(ptrdiff_t));
+  m->samples = calloc((size_t)m->nprobe * NMQ * m->cap, sizeof(double));
+  m->max_pe = calloc((size_t)nf, sizeof(double)), m->max_etot = calloc((size_t)nf, sizeof(double));
+  m->disp_load = calloc((size_t)nf, sizeof(double)), m->disp_after = calloc((size_t)nf, sizeof(double));
+  if (!m->pcell || !m->pnormal || !m->eps_log || !m->areal || !m->ep || !m->probe_fibre ||
+      !m->probe_patch || !m->samples || !m->max_pe || !m->max_etot || !m->disp_load || !m->disp_after)
+    return NS_ERR_MEMORY;
+  for (ptrdiff_t i = 0; i < np; i++) {
+    m->pcell[i] = g->patches.cell[i];
+    m->pnormal[3 * i] = g->patches.nx[i], m->pnormal[3 * i + 1] = g->patches.ny[i];
+    m->pnormal[3 * i + 2] = 0;
+  }
+  int k = (int)(s->output.probe_z_fraction * g->grid.nz);
+  if (k >= g->grid.nz) k = g->grid.nz - 1;
+  for (int i = 0; i < m->nprobe; i++) {
+    m->probe_fibre[i] = s->output.probe_fibres.n ? (int)s->output.probe_fibres.v[i] - 1 : i;
+    m->probe_patch[i] = probe_patch(g, m->probe_fibre[i], k);
+  }
+  return NS_OK;
+}
+
+void mechs_destroy(Mechs *m) {
+  if (!m) return;
+  mech_destroy(&m->st);
+  free(m->pcell);
+  ns_free(m->pnormal), ns_free(m->eps_log), ns_free(m->areal), ns_free(m->ep);
+  free(m->probe_fibre), free(m->probe_patch), free(m->samples);
+  free(m->max_pe), free(m->max_etot), free(m->disp_load), free(m->disp_after);
+  free(m);
+}
+
+int mechs_load_changes(const Mechs *m, double t0, double t1) {
+  double bp[4] = {m->on_ms, m->on_ms + m->ramp_ms, m->off_ms, m->off_ms + m->ramp_ms};
+  for (int i = 0; i < 4; i++)
+    if (bp[i] > t0 && bp[i] <= t1) return 1;
+  if (m->ramp_ms > 0 && ((t1 > m->on_ms && t0 < m->on_ms + m->ramp_ms) ||
+                         (t1 > m->off_ms && t0 < m->off_ms + m->ramp_ms)))
+    return 1;
+  return m->st.p.mode == MECH_DYNAMIC;
+}
+
+int mechs_advance(Mechs *m, double t_ms, NsTimers *tm, NsError *err) {
+  int id = ns_timer_id(tm, "mechanics");
+  ns_timer_start(tm, id);
+  MechSolveInfo info;
+  int rc = mech_advance(&m->st, t_ms * 1e-3, &info);
+  ns_timer_stop(tm, id);
+  if (!info.asleep) {
+    m->fresh = 0;
+    m->solves += info.increments;
+    m->sweeps += info.iterations;
+  }
+  if (rc) {
+    err_set(err, "mechanics at t = %.6g ms: %s (last relative residual %.3g after %ld sweeps; "
+            "likely cause: %s)", t_ms, m->st.errmsg[0] ? m->st.errmsg : "solve failed",
+            info.residual, info.iterations,
+            rc == NS_ERR_NUMERIC ? "an inverted element or a step above the stable limit; "
+                                   "smaller [mechanics] max_increment or dt" : "see above");
+  }
+  return rc;
+}
+
+static void refresh_patches(Mechs *m) {
+  if (m->fresh || m->np == 0) return;
+  mech_sample_patches(&m->st, m->np, m->pcell, m->pnormal, m->eps_log, m->areal, NULL, m->ep);
+  m->fresh = 1;
+}
+
+/* Displacement of a cell centre: the mean of its 8 nodes. */
+static void cell_displacement(const MechState *st, ptrdiff_t c, double u[3]) {
+  const Grid *g = st->g;
+  int i, j, k;
+  grid_cell_ijk(g, c, &i, &j, &k);
+  u[0] = u[1] = u[2] = 0;
+  for (int d = 0; d < 8; d++) {
+    ptrdiff_t n = grid_node_index(g->nx, g->ny, i + (d & 1), j + ((d >> 1) & 1), k + (d >> 2));
+    for (int a = 0; a < 3; a++) u[a] += 0.125 * st->u[a * st->ns + n];
+  }
+}
+
+void mechs_observe(Mechs *m, double t, int record) {
+  int moved = !m->fresh;
+  refresh_patches(m);
+  if (moved) { /* the state changed: update the per-fibre extremes */
+    const Patches *p = &m->g->patches;
+    int after = t >= m->off_ms;
+    for (ptrdiff_t i = 0; i < m->np; i++) {
+      int f = p->fibre[i];
+      double u[3];
+      cell_displacement(&m->st, p->cell[i], u);
+      double du = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+      if (m->ep[i] > m->max_pe[f]) m->max_pe[f] = m->ep[i];
+      if (m->eps_log[3 * i] > m->max_etot[f]) m->max_etot[f] = m->eps_log[3 * i];
+      if (!after && t >= m->on_ms && du > m->disp_load[f]) m->disp_load[f] = du;
+    }
+    if (after) /* after unloading: the residual displacement, refreshed at each change */
+      for (int f = 0; f < m->g->bundle.nfibre; f++) m->disp_after[f] = 0;
+    for (ptrdiff_t i = 0; after && i < m->np; i++) {
+      double u[3];
+      cell_displacement(&m->st, p->cell[i], u);
+      double du = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+      if (du > m->disp_after[p->fibre[i]]) m->disp_after[p->fibre[i]] = du;
+    }
+  }
+  if (!record || m->nsamp >= m->cap) return;
+  for (int i = 0; i < m->nprobe; i++) {
+    ptrdiff_t q = m->probe_patch[i];
+    double u[3] = {0, 0, 0}, v[NMQ];
+    if (q >= 0) cell_displacement(&m->st, m->pcell[q], u);
+    v[MQ_T] = t, v[MQ_UX] = u[0] * 1e9, v[MQ_UZ] = u[2] * 1e9;
+    v[MQ_ETOT] = q >= 0 ? m->eps_log[3 * q] : NAN, v[MQ_PE] = q >= 0 ? m->ep[q] : NAN;
+    v[MQ_AREAL] = q >= 0 ? m->areal[q] : NAN;
+    double *row = m->samples + (ptrdiff_t)i * NMQ * m->cap + m->nsamp;
+    for (int j = 0; j < NMQ; j++) row[(ptrdiff_t)j * m->cap] = v[j];
+  }
+  m->nsamp++;
+}
+
+void mechs_patch_strains(Mechs *m, double *eps_total, double *eps_plastic) {
+  refresh_patches(m);
+  for (ptrdiff_t i = 0; i < m->np; i++) eps_total[i] = m->areal[i], eps_plastic[i] = m->ep[i];
+}
+
+int mechs_write(const Mechs *m, hid_t out) {
+  char path[256];
+  int rc = 0;
+  /* probe datasets share /probes/f<N> with the electrical ones; time is written there once */
+  for (int i = 0; i < m->nprobe && !rc; i++)
+    for (int j = 0; j < NMQ && !rc; j++) {
+      snprintf(path, sizeof path, "/probes/f%d/%s", m->probe_fibre[i] + 1, MQNAME[j]);
+      if (j == MQ_T && io_exists(out, path)) continue;
+      rc = io_write_f64(out, path, m->samples + ((ptrdiff_t)i * NMQ + j) * m->cap,
+                        (size_t)m->nsamp, MQUNIT[j]);
+    }
+  const MechHistory *h = &m->st.hist;
+  const struct { const char *name, *unit; const double *v; } cols[] = {
+      {"time_s", "s", h->time_s}, {"applied_displacement_m", "m", h->applied_displacement_m},
+      {"pressure_Pa", "Pa", h->pressure_Pa}, {"reaction_force_N", "N", h->reaction_force_N},
+      {"iterations", "1", h->iterations}, {"e_internal_J", "J", h->e_internal_J},
+      {"e_elastic_J", "J", h->e_elastic_J}, {"e_plastic_J", "J", h->e_plastic_J},
+      {"e_kinetic_J", "J", h->e_kinetic_J}, {"e_hourglass_J", "J", h->e_hourglass_J},
+      {"e_viscous_J", "J", h->e_viscous_J}, {"w_external_J", "J", h->w_external_J},
+      {"e_balance_J", "J", h->e_balance_J}};
+  for (size_t c = 0; c < sizeof cols / sizeof cols[0] && !rc; c++) {
+    snprintf(path, sizeof path, "/mechanics/history/%s", cols[c].name);
+    rc = io_write_f64(out, path, cols[c].v, (size_t)h->n, cols[c].unit);
+  }
+  if (!rc) rc = io_attr_f64(out, "/mechanics", "relaxation_sweeps", (double)m->sweeps);
+  if (!rc) rc = io_attr_f64(out, "/mechanics", "increments", (double)m->solves);
+  return rc ? -1 : 0;
+}
+
+int mechs_snapshot(const Mechs *m, hid_t out, int index) {
+  const MechState *st = &m->st;
+  ptrdiff_t nc = st->ncell, nn = st->nnode;
+  double *ep = ns_alloc_double(nc), *vm = ns_alloc_double(nc), *u = ns_alloc_double(3 * nn);
+  int rc = -1;
+  if (ep && vm && u) {
+    mech_cell_outputs(st, ep, vm);
+    for (ptrdiff_t n = 0; n < nn; n++) /* interleaved xyz for XDMF vectors */
+      for (int a = 0; a < 3; a++) u[3 * n + a] = st->u[a * st->ns + n];
+    char p[128];
+    snprintf(p, sizeof p, "/fields/%06d/plastic_strain", index);
+    rc = io_write_f64(out, p, ep, (size_t)nc, "1");
+    snprintf(p, sizeof p, "/fields/%06d/von_mises_Pa", index);
+    if (!rc) rc = io_write_f64(out, p, vm, (size_t)nc, "Pa");
+    snprintf(p, sizeof p, "/fields/%06d/displacement_m", index);
+    if (!rc) rc = io_write_f64(out, p, u, (size_t)(3 * nn), "m");
+  }
+  ns_free(ep), ns_free(vm), ns_free(u);
+  return rc;
+}
+
+void mechs_summary(const Mechs *m, NsSummary *sum) {
+  double *pe = summary_col(sum, "max_PE"), *et = summary_col(sum, "max_Etot");
+  double *dl = summary_col(sum, "disp_peak_load_nm"), *da = summary_col(sum, "disp_after_nm");
+  double *fl = summary_col(sum, "failed");
+  if (!fl) return;
+  for (int f = 0; f < m->g->bundle.nfibre && f < sum->nrow; f++) {
+    pe[f] = m->max_pe[f], et[f] = m->max_etot[f];
+    dl[f] = m->disp_load[f] * 1e9, da[f] = m->disp_after[f] * 1e9;
+    fl[f] = m->max_etot[f] > 0.65; /* axotomy level (Smith 1999, physics.md f 15) */
+  }
+}
+
+void mechs_describe(FILE *f, const Scene *s, const Geometry *g) {
+  Mechs *m = NULL;
+  NsError err = {{0}};
+  if (mechs_create(&m, s, g, &err)) {
+    fprintf(f, "mechanics: cannot set up: %s\n", err.msg);
+    mechs_destroy(m);
+    return;
+  }
+  MechStepReport rep;
+  /* cost at the measured ~17 ns per element-sweep on 2 threads (perf/bench_mech) */
+  if (mech_stable_step_report(&m->st, s->scene.t_end_ms * 1e-3, 17.0, &rep) == NS_OK) {
+    fprintf(f, "mechanics: %s, %td cells, %td nodes\n",
+            s->mechanics.mode ? "dynamic" : "quasistatic", m->st.ncell, m->st.nnode);
+    mech_report_print(f, &rep, m->st.p.mode);
+  } else {
+    fprintf(f, "mechanics: stable-step report failed: %s\n", m->st.errmsg);
+  }
+  mechs_destroy(m);
+}

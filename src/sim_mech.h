@@ -1,0 +1,31 @@
+/* Private to the driver: the mechanics side of a scene (the solid over the whole grid) with
+ * its probes, per-fibre strain summary and outputs. */
+#pragma once
+
+#include <stdio.h>
+
+#include "nervesim/geometry.h"
+#include "nervesim/io.h"
+#include "nervesim/mech.h"
+#include "nervesim/output.h"
+#include "nervesim/timers.h"
+
+typedef struct Mechs Mechs;
+
+int mechs_create(Mechs **m, const Scene *s, const Geometry *g, NsError *err);
+void mechs_destroy(Mechs *m);
+/* Bring the solid to t_ms (solves only when the load or the eigenstrain changed). */
+int mechs_advance(Mechs *m, double t_ms, NsTimers *tm, NsError *err);
+/* 1 when the interval (t0, t1] contains a load breakpoint or lies inside a ramp. */
+int mechs_load_changes(const Mechs *m, double t0_ms, double t1_ms);
+/* Probe sampling at t_ms (record = store a sample) and summary tracking. */
+void mechs_observe(Mechs *m, double t_ms, int record);
+int mechs_write(const Mechs *m, hid_t out);
+int mechs_snapshot(const Mechs *m, hid_t out, int index);
+void mechs_summary(const Mechs *m, NsSummary *sum);
+MechState *mechs_state(Mechs *m);
+/* Per-patch membrane strains for the coupling: areal (law measure) and plastic. */
+void mechs_patch_strains(Mechs *m, double *eps_total, double *eps_plastic);
+void mechs_describe(FILE *f, const Scene *s, const Geometry *g);
+/* Scene -> module parameters. */
+int mechs_params(MechParams *p, const Scene *s, const Geometry *g, NsError *err);
