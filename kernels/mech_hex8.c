@@ -136,8 +136,8 @@ static int do_chunk(const MechHexArgs *a, Chunk *w, int i0, int n, int j, int k,
 
   for (int ii = 0; ii < n; ii++) {
     const MechMatK *m = reg ? &a->mat[reg[ii]] : a->mat;
-    w->lam[ii] = m->lam;
-    w->mu[ii] = m->mu;
+    w->lam[ii] = a->lam_cell ? a->lam_cell[c0 + ii] : m->lam;
+    w->mu[ii] = a->mu_cell ? a->mu_cell[c0 + ii] : m->mu;
     w->rho[ii] = a->rho_cell ? a->rho_cell[c0 + ii] : m->rho;
   }
   /* Loop 1: F, F_n and hourglass amplitudes (SIMD over the row). */

@@ -252,7 +252,8 @@ int mech_hex8_gershgorin(const MechHexArgs *a, double *diag) {
           const double *sn = a->sig_n + e;
           double S[9] = {sn[0], sn[5 * cs], sn[4 * cs], sn[5 * cs], sn[cs], sn[3 * cs],
                          sn[4 * cs], sn[3 * cs], sn[2 * cs]};
-          double V = J * V0, lam = m->lam, mu = m->mu;
+          double V = J * V0, lam = a->lam_cell ? a->lam_cell[e] : m->lam;
+          double mu = a->mu_cell ? a->mu_cell[e] : m->mu;
           double bb = 0;
           for (int l = 0; l < 8; l++) bb += V0 * V0 * (g0[l][0] * g0[l][0] + g0[l][1] * g0[l][1] + g0[l][2] * g0[l][2]);
           double khg = a->hg_kappa * (lam + 2 * mu) * bb / (3 * V0);

@@ -22,6 +22,12 @@ void mech_params_default(MechParams *p) {
   p->qs_max_iter = 200000;
   p->qs_mass_safety = 1.1;
   p->eig_tol = 1e-6;
+  p->qs_solver = MECH_QS_CG;  /* FAS is opt-in: it does not beat relaxation yet (mech_mg.c) */
+  p->qs_elastic_increment = 1.0;
+  p->qs_elastic_strain = 0.02;
+  p->mg_pre = 8;
+  p->mg_post = 8;
+  p->mg_coarse_iter = 400;
   p->dt_safety = 0.9;
   p->dt_growth = 1.05;
   p->bv_lin = 0.06;
@@ -57,7 +63,7 @@ int mech_create(MechState *st, const Grid *g, const MechParams *p, const uint8_t
   st->cs = ns_pad(st->ncell);
   const ptrdiff_t n3 = 3 * st->ns, c6 = 6 * st->cs;
   double **node3[] = {&st->u, &st->v, &st->r, &st->rprev, &st->u_n, &st->u_nm1, &st->r_n,
-                      &st->fext, &st->fext_n, &st->frel};
+                      &st->fext, &st->fext_n, &st->frel, &st->cg_rold};
   double **cell6[] = {&st->sig, &st->sig_n, &st->eig, &st->eig_n, &st->be, &st->be_n};
   double **cell1[] = {&st->ep, &st->ep_n, &st->q, &st->q_n, &st->rho_cell};
   int ok = 1;
@@ -98,11 +104,12 @@ int mech_create(MechState *st, const Grid *g, const MechParams *p, const uint8_t
 
 void mech_destroy(MechState *st) {
   void *ptrs[] = {st->u, st->v, st->r, st->rprev, st->u_n, st->u_nm1, st->r_n, st->fext,
-                  st->fext_n, st->frel, st->sig, st->sig_n, st->eig, st->eig_n, st->be, st->be_n,
+                  st->fext_n, st->frel, st->cg_rold, st->sig, st->sig_n, st->eig, st->eig_n, st->be, st->be_n,
                   st->ep, st->ep_n, st->q, st->q_n, st->rho_cell, st->minv, st->mass, st->diag,
                   st->bc, st->region, st->layer_sums, st->rpart, st->bnd};
   for (size_t i = 0; i < sizeof ptrs / sizeof *ptrs; i++) ns_free(ptrs[i]);
   mech_internal_history_free(&st->hist);
+  mech_mg_free(st);
   memset(st, 0, sizeof *st);
 }
 
@@ -129,7 +136,7 @@ void mech_hex_args(const MechState *st, MechHexArgs *a, int flags) {
 }
 
 /* Residual r = f_ext - f_int at the current u and load factor lam. */
-static int residual(MechState *st, double lam, int flags, double dt, MechHexSums *hs) {
+int mech_internal_residual(MechState *st, double lam, int flags, double dt, MechHexSums *hs) {
   MechHexArgs a;
   mech_hex_args(st, &a, flags);
   if (st->p.mode == MECH_DYNAMIC) {
@@ -181,7 +188,7 @@ static void commit(MechState *st, const MechHexSums *hs, double lam) {
 int mech_evaluate(MechState *st, int do_commit) {
   MechHexSums hs;
   st->eig_used |= mech_internal_eig_nonzero(st);
-  int rc = residual(st, st->lambda_n, MECH_K_STATE | MECH_K_ENERGY | MECH_K_DT, 0.0, &hs);
+  int rc = mech_internal_residual(st, st->lambda_n, MECH_K_STATE | MECH_K_ENERGY | MECH_K_DT, 0.0, &hs);
   if (do_commit) commit(st, &hs, st->lambda_n);
   return rc;
 }
@@ -210,27 +217,133 @@ static void set_masses(MechState *st) {
   for (ptrdiff_t n = 0; n < st->nnode; n++) st->minv[n] = 1.0 / (s * st->diag[n] + 1e-300);
 }
 
-static int solve_increment(MechState *st, double lam, double t_s, long *iters) {
+/* Homogeneous (affine) response of a uniform block to a load-factor change dl, added to u:
+ * axial stretch e = dl top / L with the lateral contraction (1 + e)^-nu - 1, or lateral
+ * pressure p: e_xx = e_yy = -(1 - nu) p / E, e_zz = 2 nu p / E; volume-averaged E and nu.
+ * Exact for one material, a predictor that leaves only the heterogeneity to the solver. */
+static void affine_predictor(MechState *st, double dl) {
+  const Grid *g = st->g;
+  double E = 0, nu = 0, V = 0;
+  for (ptrdiff_t c = 0; c < st->ncell; c++) {
+    int i, j, k;
+    grid_cell_ijk(g, c, &i, &j, &k);
+    const double v = g->hx[i] * g->hy[j] * g->hz[k];
+    const MechMatK *m = &st->matk[st->region[c]];
+    E += v * m->mu * (3 * m->lam + 2 * m->mu) / (m->lam + m->mu);
+    nu += v * 0.5 * m->lam / (m->lam + m->mu);
+    V += v;
+  }
+  E /= V, nu /= V;
+  const double L = g->zn[g->nz] - g->zn[0];
+  double ex = 0, ez = 0;
+  if (st->p.load.stretch) {
+    ez = dl * st->p.load.end_displacement_m / L;
+    ex = pow(1.0 + ez, -nu) - 1.0;
+  } else if (st->p.load.pressure_Pa != 0.0) {
+    const double pr = dl * st->p.load.pressure_Pa;
+    ex = -(1 - nu) * pr / E, ez = 2 * nu * pr / E;
+  }
+  const ptrdiff_t ns = st->ns;
+  for (ptrdiff_t n = 0; n < st->nnode; n++) {
+    const ptrdiff_t nx1 = g->nx + 1, ny1 = g->ny + 1;
+    const int i = (int)(n % nx1), j = (int)((n / nx1) % ny1), k = (int)(n / (nx1 * ny1));
+    const double e[3] = {ex, ex, ez}, X[3] = {g->xn[i] - g->xn[0], g->yn[j] - g->yn[0], g->zn[k] - g->zn[0]};
+    for (int c = 0; c < 3; c++)
+      if (!(st->bc[n] & (1u << c))) st->u[c * ns + n] += e[c] * X[c];
+  }
+}
+
+/* keep_u: start from st->u as prepared by the caller (predictor) instead of extrapolating;
+ * trial: converge and evaluate the state (st->sig, st->ep) but do not commit. */
+static int solve_increment(MechState *st, double lam, double t_s, long *iters, long *cycles,
+                           int keep_u, int trial) {
   const ptrdiff_t ns = st->ns, nn = st->nnode;
   const double lam0 = st->lambda_n;
   const double top = st->p.load.stretch && !st->released ? st->p.load.end_displacement_m : 0.0;
   /* warm start: extrapolate the last increment's displacement change */
   double sx = 0.0;
+  int affine = 0;
   if (st->have_prev_inc && lam != lam0 && (lam0 - st->lambda_prev) * (lam - lam0) > 0)
     sx = (lam - lam0) / (lam0 - st->lambda_prev);
+  else if (trial && lam != lam0 && st->lambda_prev != lam0 && st->lambda_n != 0.0)
+    sx = (lam - lam0) / (lam0 - st->lambda_prev);  /* elastic trial: reversal is linear too */
+  else if (!st->have_prev_inc && lam != lam0 && !st->released)
+    affine = 1;  /* first step: the homogeneous solution of the block as predictor */
   for (int c = 0; c < 3; c++)
     for (ptrdiff_t n = 0; n < nn; n++) {
       ptrdiff_t i = c * ns + n;
-      st->u[i] = st->u_n[i] + sx * (st->u_n[i] - st->u_nm1[i]);
+      if (!keep_u) st->u[i] = st->u_n[i] + sx * (st->u_n[i] - st->u_nm1[i]);
       st->v[i] = 0.0;
       st->rprev[i] = 0.0;
     }
+  if (affine && !keep_u) affine_predictor(st, lam - lam0);
   for (ptrdiff_t b = 0; b < st->nbnd; b++) {
     ptrdiff_t n = st->bnd[b];
     for (int c = 0; c < 3; c++)
       if (st->bc[n] & (1u << c)) st->u[c * ns + n] = st->u_n[c * ns + n];
     if (st->bc[n] & MECH_BC_DRIVEN) st->u[2 * ns + n] = lam * top;
   }
+  *cycles = 0;
+  if (st->p.qs_solver == MECH_QS_CG) {
+    long evals = 0;
+    double res = INFINITY;
+    set_masses(st);
+    int rc = mech_cg_solve(st, lam, t_s, &evals, &res);
+    *iters = evals;
+    if (rc == NS_OK) {
+      MechHexSums hs;
+      st->last_residual = res;
+      rc = mech_internal_residual(st, lam, MECH_K_STATE | MECH_K_ENERGY, 0.0, &hs);
+      if (rc != NS_OK) {
+        snprintf(st->errmsg, sizeof st->errmsg, "mech: inverted element at t=%g s", t_s);
+        return rc;
+      }
+      if (trial) return NS_OK;
+      st->lambda_prev = lam0;
+      st->have_prev_inc = 1;
+      commit(st, &hs, lam);
+      return NS_OK;
+    }
+    /* CG failed: restart the increment from the committed state with plain relaxation */
+    for (int c = 0; c < 3; c++)
+      for (ptrdiff_t n = 0; n < nn; n++) {
+        ptrdiff_t i = c * ns + n;
+        st->u[i] = st->u_n[i];
+        st->v[i] = 0.0;
+        st->rprev[i] = 0.0;
+      }
+    for (ptrdiff_t b = 0; b < st->nbnd; b++)
+      if (st->bc[st->bnd[b]] & MECH_BC_DRIVEN) st->u[2 * ns + st->bnd[b]] = lam * top;
+  }
+  if (st->p.qs_solver == MECH_QS_FAS) {
+    long fine = 0;
+    int rc = mech_mg_solve(st, lam, t_s, &fine, cycles);
+    *iters = fine;
+    if (rc == NS_OK) {
+      MechHexSums hs;
+      rc = mech_internal_residual(st, lam, MECH_K_STATE | MECH_K_ENERGY, 0.0, &hs);
+      if (rc != NS_OK) {
+        snprintf(st->errmsg, sizeof st->errmsg, "mech: inverted element at t=%g s", t_s);
+        return rc;
+      }
+      if (trial) return NS_OK;
+      st->lambda_prev = lam0;
+      st->have_prev_inc = 1;
+      commit(st, &hs, lam);
+      return NS_OK;
+    }
+    /* FAS failed: restart the increment from the committed state with plain relaxation */
+    for (int c = 0; c < 3; c++)
+      for (ptrdiff_t n = 0; n < nn; n++) {
+        ptrdiff_t i = c * ns + n;
+        st->u[i] = st->u_n[i];
+        st->v[i] = 0.0;
+        st->rprev[i] = 0.0;
+      }
+    for (ptrdiff_t b = 0; b < st->nbnd; b++)
+      if (st->bc[st->bnd[b]] & MECH_BC_DRIVEN) st->u[2 * ns + st->bnd[b]] = lam * top;
+  }
+  long it_fas = *iters;  /* sweeps spent by a failed CG or FAS attempt */
   double safety0 = st->p.qs_mass_safety;
   int retries = 0;
   set_masses(st);
@@ -241,7 +354,7 @@ static int solve_increment(MechState *st, double lam, double t_s, long *iters) {
   MechRelaxArgs ra = {nn, ns, st->minv, st->bc, st->r, st->rprev, st->v, st->u, NULL,
                       0, 0, 1.0, 0.0, st->rpart};
   for (it = 1; it <= st->p.qs_max_iter; it++) {
-    int rc = residual(st, lam, 0, 0.0, &hs);
+    int rc = mech_internal_residual(st, lam, 0, 0.0, &hs);
     double fref = mech_internal_force_scale(st);
     double eref = st->en.internal + st->en.hourglass + fabs(mech_internal_boundary_work(st));
     ra.alpha = (2.0 - c) / (2.0 + c);
@@ -276,9 +389,10 @@ static int solve_increment(MechState *st, double lam, double t_s, long *iters) {
     }
     if (res <= st->p.qs_tol_force && rs.ke <= st->p.qs_tol_energy * fmax(eref, 1e-300)) break;
   }
+
   st->p.qs_mass_safety = safety0;
   st->damping_c = c;
-  *iters = it > st->p.qs_max_iter ? st->p.qs_max_iter : it;
+  *iters = it_fas + (it > st->p.qs_max_iter ? st->p.qs_max_iter : it);
   st->last_residual = res;
   if (it > st->p.qs_max_iter) {
     snprintf(st->errmsg, sizeof st->errmsg,
@@ -286,32 +400,142 @@ static int solve_increment(MechState *st, double lam, double t_s, long *iters) {
              st->p.qs_max_iter, t_s, lam, res);
     return NS_ERR_NUMERIC;
   }
-  int rc = residual(st, lam, MECH_K_STATE | MECH_K_ENERGY, 0.0, &hs);
+  int rc = mech_internal_residual(st, lam, MECH_K_STATE | MECH_K_ENERGY, 0.0, &hs);
   if (rc != NS_OK) {
     snprintf(st->errmsg, sizeof st->errmsg, "mech: inverted element at t=%g s", t_s);
     return rc;
   }
+  if (trial) return NS_OK;
   st->lambda_prev = lam0;
   st->have_prev_inc = 1;
   commit(st, &hs, lam);
   return NS_OK;
 }
 
+/* Fraction t in [0, 1] of the step from the committed stress sig_n to the (elastic trial)
+ * stress sig at which the first cell reaches its yield stress, the path taken as linear:
+ * vm^2(s_n + t (s - s_n)) is a convex quadratic in t, its root found in closed form. */
+static double first_yield_fraction(const MechState *st) {
+  const ptrdiff_t cs = st->cs;
+  double tmin = 1.0;
+  for (ptrdiff_t c = 0; c < st->ncell; c++) {
+    const double sy = mech_hardening_sy(&st->matk[st->region[c]], st->ep_n[c]);
+    if (!isfinite(sy)) continue;
+    double s0[6], s1[6], sh[6];
+    for (int q = 0; q < 6; q++) {
+      s0[q] = st->sig_n[q * cs + c];
+      s1[q] = st->sig[q * cs + c];
+      sh[q] = 0.5 * (s0[q] + s1[q]);
+    }
+    const double q0 = mech_von_mises(s0), q1 = mech_von_mises(s1), qh = mech_von_mises(sh);
+    const double f0 = q0 * q0, f1 = q1 * q1, fh = qh * qh, y2 = sy * sy;
+    if (f1 <= y2) continue;
+    if (f0 >= y2) return 0.0;
+    const double a = fmax(2 * f1 + 2 * f0 - 4 * fh, 0.0), b = 4 * fh - 3 * f0 - f1, g = y2 - f0;
+    const double den = b + sqrt(fmax(b * b + 4 * a * g, 0.0));
+    const double t = den > 0 ? 2 * g / den : 1.0;
+    if (t < tmin) tmin = t;
+  }
+  return fmax(tmin, 0.0);
+}
+
+/* Largest change of a displacement-gradient entry over the cells between u_n and u (edge
+ * differences along the three axes of each node). */
+static double max_strain_change(const MechState *st) {
+  const Grid *g = st->g;
+  const ptrdiff_t ns = st->ns, nx1 = g->nx + 1, ny1 = g->ny + 1;
+  double m = 0.0;
+  for (int k = 0; k <= g->nz; k++)
+    for (int j = 0; j <= g->ny; j++)
+      for (int i = 0; i <= g->nx; i++) {
+        const ptrdiff_t n = grid_node_index(g->nx, g->ny, i, j, k);
+        const ptrdiff_t nb[3] = {i < g->nx ? n + 1 : -1, j < g->ny ? n + nx1 : -1,
+                                 k < g->nz ? n + nx1 * ny1 : -1};
+        const double h[3] = {i < g->nx ? g->hx[i] : 1, j < g->ny ? g->hy[j] : 1,
+                             k < g->nz ? g->hz[k] : 1};
+        for (int a = 0; a < 3; a++) {
+          if (nb[a] < 0) continue;
+          for (int c = 0; c < 3; c++) {
+            const double d0 = st->u[c * ns + n] - st->u_n[c * ns + n];
+            const double d1 = st->u[c * ns + nb[a]] - st->u_n[c * ns + nb[a]];
+            m = fmax(m, fabs(d1 - d0) / h[a]);
+          }
+        }
+      }
+  return m;
+}
+
+/* One step of (at most) qs_elastic_increment: solved with the yield stress lifted (elastic
+ * trial); if no cell would yield it is the answer, else the step is cut to the first-yield
+ * fraction and re-solved from the scaled trial displacement (an elastic solve from a nearly
+ * exact predictor). Returns the load factor reached in *lk; *plastic = 1 when yield was hit. */
+static int elastic_step(MechState *st, double lam_to, double t_to, double lam_all, double t_all,
+                        MechSolveInfo *loc, int *plastic) {
+  const double lam0 = st->lambda_n, t0 = st->time_s;
+  (void)t0;
+  MechMatK saved[MECH_NREGION];
+  memcpy(saved, st->matk, sizeof saved);
+  for (int r = 0; r < MECH_NREGION; r++) st->matk[r].sy0 = INFINITY, st->matk[r].nseg = 0;
+  long its = 0, cyc = 0;
+  int rc = solve_increment(st, lam_to, t_to, &its, &cyc, 0, 1);
+  memcpy(st->matk, saved, sizeof saved);
+  loc->iterations += its;
+  loc->vcycles += cyc;
+  if (its > loc->max_iter_increment) loc->max_iter_increment = its;
+  if (rc != NS_OK) return rc;
+  double ty = first_yield_fraction(st);
+  *plastic = ty < 1.0;
+  const double ds = max_strain_change(st);  /* bound the strain per step (hypoelastic rate */
+  if (ds * ty > st->p.qs_elastic_strain)    /* integration and the energy trapezoid) */
+    ty = st->p.qs_elastic_strain / ds;
+  double lk = lam_to;
+  if (ty < 1.0) {
+    lk = lam0 + ty * (lam_to - lam0);
+    for (ptrdiff_t i = 0; i < 3 * st->ns; i++) st->u[i] = st->u_n[i] + ty * (st->u[i] - st->u_n[i]);
+  }
+  if (ty <= 0.0) return NS_OK;  /* already at yield: nothing to commit elastically */
+  double tk = lam_all != lam0 ? st->time_s + (t_all - st->time_s) * (lk - lam0) / (lam_all - lam0) : t_all;
+  its = 0, cyc = 0;
+  rc = solve_increment(st, lk, tk, &its, &cyc, 1, 0);
+  loc->iterations += its;
+  loc->vcycles += cyc;
+  if (its > loc->max_iter_increment) loc->max_iter_increment = its;
+  loc->increments++;
+  if (rc == NS_OK) mech_internal_history_append(st, tk, (double)its);
+  return rc;
+}
+
 int mech_solve_static(MechState *st, double lam, double t_s, MechSolveInfo *info) {
   MechSolveInfo loc = {0};
   double lam0 = st->lambda_n, t0 = st->time_s;
   st->eig_used |= mech_internal_eig_nonzero(st);
-  int ninc = (int)ceil(fabs(lam - lam0) / st->p.qs_max_increment - 1e-9);
-  if (ninc < 1) ninc = 1;
   int rc = NS_OK;
-  for (int k = 1; k <= ninc && rc == NS_OK; k++) {
-    double lk = lam0 + (lam - lam0) * k / ninc, tk = t0 + (t_s - t0) * k / ninc;
-    long its = 0;
-    rc = solve_increment(st, lk, tk, &its);
-    loc.iterations += its;
-    if (its > loc.max_iter_increment) loc.max_iter_increment = its;
-    loc.increments++;
-    if (rc == NS_OK) mech_internal_history_append(st, tk, (double)its);
+  const double dmax = st->p.qs_max_increment;
+  /* adaptive increments: in the elastic range the solution is path-independent up to the
+   * (small) hypoelastic rate effect, so one step goes to the first-yield load factor */
+  if (st->p.qs_elastic_increment > dmax && fabs(lam - lam0) > dmax * (1 + 1e-9)) {
+    int plastic = 0;
+    while (rc == NS_OK && !plastic && fabs(lam - st->lambda_n) > dmax * (1 + 1e-9)) {
+      double dl = lam - st->lambda_n, step = fmin(fabs(dl), st->p.qs_elastic_increment);
+      double lto = st->lambda_n + (dl > 0 ? step : -step);
+      double tto = t0 + (t_s - t0) * (lto - lam0) / (lam - lam0);
+      rc = elastic_step(st, lto, tto, lam, t_s, &loc, &plastic);
+    }
+  }
+  double lam1 = st->lambda_n, t1 = t0 + (lam != lam0 ? (t_s - t0) * (lam1 - lam0) / (lam - lam0) : 0.0);
+  if (rc == NS_OK && (lam1 != lam || lam == lam0)) {
+    int ninc = (int)ceil(fabs(lam - lam1) / dmax - 1e-9);
+    if (ninc < 1) ninc = 1;
+    for (int k = 1; k <= ninc && rc == NS_OK; k++) {
+      double lk = lam1 + (lam - lam1) * k / ninc, tk = t1 + (t_s - t1) * k / ninc;
+      long its = 0, cyc = 0;
+      rc = solve_increment(st, lk, tk, &its, &cyc, 0, 0);
+      loc.iterations += its;
+      loc.vcycles += cyc;
+      if (its > loc.max_iter_increment) loc.max_iter_increment = its;
+      loc.increments++;
+      if (rc == NS_OK) mech_internal_history_append(st, tk, (double)its);
+    }
   }
   loc.status = rc;
   loc.residual = st->last_residual;
@@ -322,6 +546,7 @@ int mech_solve_static(MechState *st, double lam, double t_s, MechSolveInfo *info
 static void add_info(MechSolveInfo *a, const MechSolveInfo *b) {
   a->iterations += b->iterations;
   a->increments += b->increments;
+  a->vcycles += b->vcycles;
   if (b->max_iter_increment > a->max_iter_increment) a->max_iter_increment = b->max_iter_increment;
   a->residual = b->residual;
   a->status = b->status;

@@ -19,3 +19,12 @@ void mech_internal_release(MechState *st);
 void mech_internal_history_append(MechState *st, double t_s, double iterations);
 void mech_internal_history_free(MechHistory *h);
 int mech_internal_dynamic_run(MechState *st, double t_end, MechSolveInfo *info);
+/* Residual r = f_ext - f_int at the current u and load factor lam (src/mech.c). */
+int mech_internal_residual(MechState *st, double lam, int flags, double dt, MechHexSums *hs);
+/* FAS solve of one increment from the prepared start u (src/mech_mg.c): its fine sweep count in
+ * *iters and V-cycles in *cycles; NS_ERR_NUMERIC when it does not converge. */
+int mech_mg_solve(MechState *st, double lam, double t_s, long *iters, long *cycles);
+void mech_mg_free(MechState *st);
+/* Nonlinear PCG solve of one increment from the prepared start u (src/mech_cg.c), masses set:
+ * force evaluations in *iters, final relative residual; NS_ERR_NUMERIC when it fails. */
+int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *res_out);

@@ -48,6 +48,11 @@ enum { MECH_REGION_ECM = 0, MECH_REGION_ICM = 1, MECH_REGION_MYELIN = 2 };
 typedef enum { MECH_QUASISTATIC = 0, MECH_DYNAMIC = 1 } MechMode;
 typedef enum { MECH_FORM_JAUMANN = 0, MECH_FORM_LOG = 1 } MechFormulation;
 typedef enum { MECH_RELEASE_FORCE = 0, MECH_RELEASE_DISPLACEMENT = 1 } MechRelease;
+/* Quasi-static solver: plain damped relaxation, or FAS multigrid with the relaxation sweep as
+ * the smoother (src/mech_mg.c; experimental: converges, falls back to relaxation if it does not,
+ * but its V-cycle count still grows with the grid at nu = 0.49), or nonlinear preconditioned
+ * conjugate gradients (src/mech_cg.c, default). */
+typedef enum { MECH_QS_RELAX = 0, MECH_QS_FAS = 1, MECH_QS_CG = 2 } MechQsSolver;
 
 /* ---- material ------------------------------------------------------------------------- */
 typedef struct {
@@ -115,6 +120,8 @@ typedef struct {
   const double *rho_cell;       /* dynamic: per-cell (mass-scaled) density or NULL */
   const uint8_t *region;        /* per cell, NULL = all 0 */
   const MechMatK *mat;          /* MECH_NREGION entries */
+  const double *lam_cell, *mu_cell; /* per-cell Lame moduli overriding mat (multigrid coarse
+                                       levels: volume averages), NULL = from mat */
   double hg_kappa;              /* FB stiffness hourglass coefficient */
   int formulation;              /* MechFormulation */
   int flags;                    /* MECH_K_* */
@@ -171,6 +178,15 @@ typedef struct {
 ptrdiff_t mech_relax_nblocks(ptrdiff_t n);
 int mech_relax_update(const MechRelaxArgs *a, MechRelaxSums *s);
 
+/* ---- multigrid transfers (kernels/mech_mg.c), one axis of a [outer][axis][inner] array ---- */
+void mech_mg_prolong_axis(ptrdiff_t nouter, int nf, int nc, ptrdiff_t ninner, const int *pl,
+                          const double *pw, const double *in, double *out);
+void mech_mg_restrict_axis(ptrdiff_t nouter, int nf, int nc, ptrdiff_t ninner, const int *pl,
+                           const double *pw, const int *rlo, const int *rhi, const double *in,
+                           double *out);
+void mech_mg_inject(int cnx1, int cny1, int cnz1, int fnx1, int fny1, const int *fx,
+                    const int *fy, const int *fz, const double *in, double *out);
+
 /* ---- module (src/mech.c, src/mech_out.c) ----------------------------------------------- */
 typedef struct {
   double on_s, off_s, ramp_s;  /* history: defaults 2 ms, 67 ms, 0 (step) */
@@ -193,6 +209,17 @@ typedef struct {
   int qs_max_iter;                /* per increment, default 200000 */
   double qs_mass_safety;          /* masses = safety * Gershgorin bound, default 1.1 */
   double eig_tol;                 /* re-solve when max|eig - eig_n| exceeds it, default 1e-6 */
+  MechQsSolver qs_solver;         /* default MECH_QS_CG; MECH_QS_RELAX the damped relaxation,
+                                     MECH_QS_FAS experimental (src/mech_mg.c) */
+  double qs_elastic_increment;    /* largest load-factor step while no cell yields (default 1:
+                                     one step to first yield, then qs_max_increment steps);
+                                     <= qs_max_increment restores fixed increments */
+  double qs_elastic_strain;       /* largest displacement-gradient change of one elastic step,
+                                     default 0.02 */
+  int mg_pre, mg_post;            /* smoothing sweeps per level before/after the coarse
+                                     correction, defaults 8, 8 */
+  int mg_coarse_iter;             /* sweeps on the coarsest level, default 400 */
+  int mg_max_levels;              /* 0 = as many as the grid allows */
   /* dynamic */
   double dt_safety;               /* default 0.9 */
   double dt_growth;               /* max step ratio per step, default 1.05 */
@@ -223,6 +250,8 @@ typedef struct {
   long iterations;         /* relaxation sweeps (QS) or steps (dynamic) in the last call */
   int increments;          /* QS load increments solved in the last call */
   long max_iter_increment; /* largest sweep count of one increment */
+  long vcycles;            /* FAS: V-cycles in the last call (iterations = fine-grid sweeps, i.e.
+                              fine force evaluations, smoothing + residuals) */
   double residual;         /* last relative residual */
   int asleep;              /* 1: nothing drove the mechanics */
 } MechSolveInfo;
@@ -233,7 +262,7 @@ typedef struct {
   MechMatK matk[MECH_NREGION];
   ptrdiff_t nnode, ncell, ns, cs;
   /* node fields (3 x ns) */
-  double *u, *v, *r, *rprev, *u_n, *u_nm1, *r_n, *fext, *fext_n;
+  double *u, *v, *r, *rprev, *u_n, *u_nm1, *r_n, *fext, *fext_n, *cg_rold;
   double *frel;        /* dead end force after a MECH_RELEASE_FORCE release (N) */
   double *minv, *mass; /* inverse mass in use, physical lumped mass */
   uint8_t *bc;         /* per node: bits 0..2 constrained x,y,z; MECH_BC_DRIVEN: z by the load */
@@ -257,6 +286,7 @@ typedef struct {
   ptrdiff_t dt_cell;
   long steps;
   MechHistory hist;
+  struct MechMG *mg;   /* FAS hierarchy (src/mech_mg.c), built on first use */
   /* scratch */
   double *layer_sums, *rpart, *diag;
   char errmsg[256];
@@ -281,6 +311,19 @@ int mech_evaluate(MechState *st, int commit);
  * of the z = L face (m). */
 double mech_reaction_z0(const MechState *st);
 double mech_top_displacement(const MechState *st);
+
+/* FAS work counters since creation (or the last reset): V-cycles, fine-grid force evaluations,
+ * force evaluations on all levels weighted by cell count / fine cell count, and wall time (s)
+ * in smoothing (force kernel + sweep, all levels), in transfers (restriction, prolongation,
+ * injection) and in the rest (coarse masses, setup). */
+typedef struct {
+  long vcycles, fine_evals;
+  double weighted_evals;
+  double t_smooth, t_transfer, t_setup;
+  int nlevels;
+  int dims[16][3];
+} MechMGStats;
+void mech_mg_stats(const MechState *st, MechMGStats *s, int reset);
 
 /* Per-patch outputs for the membrane. cell[p]: containing cell; normal: 3*npatch outward
  * reference normals. Outputs (any may be NULL): eps_log: 3*npatch principal logarithmic strains
