@@ -78,6 +78,9 @@ int mechs_params(MechParams *p, const Scene *s, const Geometry *g, NsError *err)
   p->load.pressure_Pa = s->load.type == NS_LOAD_PRESSURE ? s->load.pressure_kPa * 1e3 : 0.0;
   p->load.stretch = s->load.type == NS_LOAD_STRETCH;
   p->load.end_displacement_m = p->load.stretch ? s->load.stretch_percent / 100 * g->bundle.length : 0;
+  p->qs_solver = (MechQsSolver)s->mechanics.solver;
+  p->qs_elastic_increment = s->mechanics.elastic_increment;
+  p->qs_elastic_strain = s->mechanics.elastic_strain;
   p->hourglass_coef = s->mechanics.hourglass;
   p->qs_max_increment = s->mechanics.max_increment;
   p->qs_tol_force = s->mechanics.tol_force;
