@@ -1,6 +1,8 @@
 /* Aligned allocation helpers shared by all modules. */
 #include "nervesim/common.h"
 
+#include <stdarg.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -18,3 +20,11 @@ double *ns_alloc_double(ptrdiff_t n) {
 }
 
 void ns_free(void *p) { free(p); }
+
+void ns_err(NsError *err, const char *fmt, ...) {
+  if (!err) return;
+  va_list ap;
+  va_start(ap, fmt);
+  vsnprintf(err->msg, sizeof err->msg, fmt, ap);
+  va_end(ap);
+}

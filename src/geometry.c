@@ -4,7 +4,6 @@
 #include "nervesim/geometry.h"
 
 #include <math.h>
-#include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -12,14 +11,6 @@
 
 #define UM 1e-6
 #define NM 1e-9
-
-static void err_set(NsError *err, const char *fmt, ...) {
-  if (!err) return;
-  va_list ap;
-  va_start(ap, fmt);
-  vsnprintf(err->msg, sizeof err->msg, fmt, ap);
-  va_end(ap);
-}
 
 /* ---- bundle --------------------------------------------------------------------------- */
 
@@ -74,7 +65,7 @@ int bundle_create(Bundle *b, const Scene *s, NsError *err) {
   int n = s->bundle.layout == NS_LAYOUT_GRID ? s->bundle.rows * s->bundle.cols
                                              : s->bundle.centres_um.n / 2;
   if (n < 1 || bundle_alloc(b, n)) {
-    err_set(err, "bundle: no fibres, or out of memory");
+    ns_err(err, "bundle: no fibres, or out of memory");
     bundle_destroy(b);
     return NS_ERR_INPUT;
   }
@@ -88,13 +79,13 @@ int bundle_create(Bundle *b, const Scene *s, NsError *err) {
   for (int f = 0; f < n; f++) {
     b->r_mid[f] = b->diameter[f] / 2 - b->membrane_thickness / 2;
     if (b->membrane_thickness >= b->diameter[f] / 2) {
-      err_set(err, "bundle: membrane_thickness_nm = %g is not thinner than the radius of fibre "
+      ns_err(err, "bundle: membrane_thickness_nm = %g is not thinner than the radius of fibre "
               "#%d (%g um)", s->bundle.membrane_thickness_nm, f + 1, b->diameter[f] / 2 / UM);
       bundle_destroy(b);
       return NS_ERR_INPUT;
     }
     if (b->cx[f] - b->diameter[f] / 2 < 0 || b->cy[f] - b->diameter[f] / 2 < 0) {
-      err_set(err, "bundle: fibre #%d (centre %g, %g um, diameter %g um) reaches outside the box "
+      ns_err(err, "bundle: fibre #%d (centre %g, %g um, diameter %g um) reaches outside the box "
               "(x, y >= 0)", f + 1, b->cx[f] / UM, b->cy[f] / UM, b->diameter[f] / UM);
       bundle_destroy(b);
       return NS_ERR_INPUT;
@@ -102,7 +93,7 @@ int bundle_create(Bundle *b, const Scene *s, NsError *err) {
     for (int g = 0; g < f; g++) {
       double dist = hypot(b->cx[f] - b->cx[g], b->cy[f] - b->cy[g]);
       if (dist < (b->diameter[f] + b->diameter[g]) / 2) {
-        err_set(err, "bundle: fibres #%d and #%d overlap (centres %g um apart, radii sum %g um)",
+        ns_err(err, "bundle: fibres #%d and #%d overlap (centres %g um apart, radii sum %g um)",
                 g + 1, f + 1, dist / UM, (b->diameter[f] + b->diameter[g]) / 2 / UM);
         bundle_destroy(b);
         return NS_ERR_INPUT;
@@ -110,7 +101,7 @@ int bundle_create(Bundle *b, const Scene *s, NsError *err) {
     }
   }
   if (b->myelinated && b->node_length >= b->node_spacing) {
-    err_set(err, "bundle: node_length_um = %g must be shorter than node_spacing_um = %g",
+    ns_err(err, "bundle: node_length_um = %g must be shorter than node_spacing_um = %g",
             s->bundle.node_length_um, s->bundle.node_spacing_um);
     bundle_destroy(b);
     return NS_ERR_INPUT;

@@ -1,6 +1,5 @@
 /* The grid over the bundle box, cell tags and membrane patches. */
 #include <math.h>
-#include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -8,13 +7,6 @@
 #include "nervesim/geometry.h"
 
 #define UM 1e-6
-
-static void err_set(NsError *err, const char *fmt, ...) {
-  va_list ap;
-  va_start(ap, fmt);
-  vsnprintf(err->msg, sizeof err->msg, fmt, ap);
-  va_end(ap);
-}
 
 static double min_diameter(const Bundle *b) {
   double d = b->diameter[0];
@@ -31,7 +23,7 @@ int geometry_grid_dims(const Scene *s, const Bundle *b, int *nx, int *ny, int *n
   for (int a = 0; a < 3; a++) {
     double v = e[a]->n ? e[a]->n - 1 : fmax(1.0, floor(n[a] + 0.5));
     if (v > 1e7) {
-      err_set(err, "grid: %g cells along %c is beyond any memory", v, 'x' + a);
+      ns_err(err, "grid: %g cells along %c is beyond any memory", v, 'x' + a);
       return NS_ERR_MEMORY;
     }
     out[a] = (int)v;
@@ -74,7 +66,7 @@ static int check_fibres_in_grid(const Geometry *g, const Scene *s, NsError *err)
   const Grid *gr = &g->grid;
   double scale = s->bundle.size == NS_SIZE_BIG ? 2.0 : 1.0;
   if (fabs(gr->zn[gr->nz] - gr->zn[0] - b->length) > 1e-9 * b->length) {
-    err_set(err, "grid: z_edges_um span %g um but the bundle length is %g um",
+    ns_err(err, "grid: z_edges_um span %g um but the bundle length is %g um",
             (gr->zn[gr->nz] - gr->zn[0]) / UM, b->length / UM / scale * scale);
     return NS_ERR_INPUT;
   }
@@ -82,7 +74,7 @@ static int check_fibres_in_grid(const Geometry *g, const Scene *s, NsError *err)
     double r = b->diameter[f] / 2;
     if (b->cx[f] - r < gr->xn[0] || b->cx[f] + r > gr->xn[gr->nx] || b->cy[f] - r < gr->yn[0] ||
         b->cy[f] + r > gr->yn[gr->ny]) {
-      err_set(err, "grid: fibre #%d lies partly outside the grid box", f + 1);
+      ns_err(err, "grid: fibre #%d lies partly outside the grid box", f + 1);
       return NS_ERR_INPUT;
     }
     int i0 = lower_node(gr->xn, gr->nx, b->cx[f] - r), i1 = lower_node(gr->xn, gr->nx, b->cx[f] + r);
@@ -91,7 +83,7 @@ static int check_fibres_in_grid(const Geometry *g, const Scene *s, NsError *err)
     for (int i = i0 > 0 ? i0 - 1 : 0; i < i1 && i < gr->nx; i++) hmax = fmax(hmax, gr->hx[i]);
     for (int j = j0 > 0 ? j0 - 1 : 0; j < j1 && j < gr->ny; j++) hmax = fmax(hmax, gr->hy[j]);
     if (b->diameter[f] / hmax < 6 - 1e-9) {
-      err_set(err, "grid: only %.2f cells across fibre #%d (need at least 6); raise "
+      ns_err(err, "grid: only %.2f cells across fibre #%d (need at least 6); raise "
               "[grid] cells_per_diameter (now %d) or refine x/y_edges_um",
               b->diameter[f] / hmax, f + 1, s->grid.cells_per_diameter);
       return NS_ERR_INPUT;
@@ -183,7 +175,7 @@ int geometry_create(Geometry *g, const Scene *s, NsError *err) {
   if ((rc = geometry_grid_dims(s, &g->bundle, &nx, &ny, &nz, err))) goto fail;
   double bytes = geometry_memory_estimate(s, nx, ny, nz, g->bundle.nfibre);
   if (bytes > s->grid.max_memory_GiB * 1073741824.0) {
-    err_set(err, "grid: %d x %d x %d cells would need about %.1f GiB, above "
+    ns_err(err, "grid: %d x %d x %d cells would need about %.1f GiB, above "
             "[grid] max_memory_GiB = %g; coarsen the grid or raise the limit",
             nx, ny, nz, bytes / 1073741824.0, s->grid.max_memory_GiB);
     rc = NS_ERR_MEMORY;
@@ -195,21 +187,21 @@ int geometry_create(Geometry *g, const Scene *s, NsError *err) {
   rc = (x && y && z) ? grid_create(&g->grid, nx, x, ny, y, nz, z) : NS_ERR_MEMORY;
   free(x), free(y), free(z);
   if (rc) {
-    err_set(err, "grid: cannot create a %d x %d x %d grid", nx, ny, nz);
+    ns_err(err, "grid: cannot create a %d x %d x %d grid", nx, ny, nz);
     goto fail;
   }
   if ((rc = check_fibres_in_grid(g, s, err))) goto fail;
   g->region = ns_alloc_bytes((size_t)g->grid.ncell);
   g->owner = ns_alloc_bytes((size_t)g->grid.ncell * sizeof *g->owner);
   if (!g->region || !g->owner) {
-    err_set(err, "grid: out of memory for cell tags");
+    ns_err(err, "grid: out of memory for cell tags");
     rc = NS_ERR_MEMORY;
     goto fail;
   }
   tag_cells(g);
   ptrdiff_t np = patches_walk(g, 0);
   if (patches_alloc(&g->patches, np, (ptrdiff_t)g->bundle.nfibre * nz)) {
-    err_set(err, "patches: out of memory for %td patches", np);
+    ns_err(err, "patches: out of memory for %td patches", np);
     rc = NS_ERR_MEMORY;
     goto fail;
   }

@@ -2,18 +2,10 @@
 #include "nervesim/io.h"
 
 #include <errno.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
-
-static void err_set(NsError *err, const char *fmt, ...) {
-  va_list ap;
-  va_start(ap, fmt);
-  vsnprintf(err->msg, sizeof err->msg, fmt, ap);
-  va_end(ap);
-}
 
 static void quiet_hdf5(void) { H5Eset_auto2(H5E_DEFAULT, NULL, NULL); }
 
@@ -22,18 +14,18 @@ int io_create(NsH5 *h, const char *path, int force, NsError *err) {
   memset(h, 0, sizeof *h);
   h->file = H5I_INVALID_HID;
   if (strlen(path) >= sizeof h->path) {
-    err_set(err, "%s: output path too long", path);
+    ns_err(err, "%s: output path too long", path);
     return -1;
   }
   if (!force && access(path, F_OK) == 0) {
-    err_set(err, "%s: exists; refusing to overwrite it (use --force)", path);
+    ns_err(err, "%s: exists; refusing to overwrite it (use --force)", path);
     return -1;
   }
   snprintf(h->path, sizeof h->path, "%s", path);
   snprintf(h->tmp, sizeof h->tmp, "%s.tmp", path);
   h->file = H5Fcreate(h->tmp, H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
   if (h->file < 0) {
-    err_set(err, "%s: cannot create the output file (%s): check that the directory exists and "
+    ns_err(err, "%s: cannot create the output file (%s): check that the directory exists and "
             "is writable", h->tmp, strerror(errno));
     return -1;
   }
@@ -43,13 +35,13 @@ int io_create(NsH5 *h, const char *path, int force, NsError *err) {
 int io_commit(NsH5 *h, NsError *err) {
   if (H5Fflush(h->file, H5F_SCOPE_GLOBAL) < 0 || H5Fclose(h->file) < 0) {
     h->file = H5I_INVALID_HID;
-    err_set(err, "%s: writing failed (disk full?); the partial file was removed", h->tmp);
+    ns_err(err, "%s: writing failed (disk full?); the partial file was removed", h->tmp);
     unlink(h->tmp);
     return -1;
   }
   h->file = H5I_INVALID_HID;
   if (rename(h->tmp, h->path)) {
-    err_set(err, "%s: cannot rename to %s: %s", h->tmp, h->path, strerror(errno));
+    ns_err(err, "%s: cannot rename to %s: %s", h->tmp, h->path, strerror(errno));
     unlink(h->tmp);
     return -1;
   }
@@ -156,21 +148,21 @@ int io_attr_f64(hid_t file, const char *obj, const char *name, double value) {
 hid_t io_open_read(const char *path, NsError *err) {
   quiet_hdf5();
   if (access(path, R_OK)) {
-    err_set(err, "%s: cannot read: %s", path, strerror(errno));
+    ns_err(err, "%s: cannot read: %s", path, strerror(errno));
     return H5I_INVALID_HID;
   }
   htri_t is = H5Fis_hdf5(path);
   if (is <= 0) {
-    err_set(err, "%s: not an HDF5 file, or truncated/corrupt", path);
+    ns_err(err, "%s: not an HDF5 file, or truncated/corrupt", path);
     return H5I_INVALID_HID;
   }
   hid_t f = H5Fopen(path, H5F_ACC_RDONLY, H5P_DEFAULT);
   if (f < 0) {
-    err_set(err, "%s: cannot open as HDF5 (truncated or corrupt?)", path);
+    ns_err(err, "%s: cannot open as HDF5 (truncated or corrupt?)", path);
     return H5I_INVALID_HID;
   }
   if (!io_exists(f, "/scene")) {
-    err_set(err, "%s: an HDF5 file but not a nervesim output (no /scene)", path);
+    ns_err(err, "%s: an HDF5 file but not a nervesim output (no /scene)", path);
     H5Fclose(f);
     return H5I_INVALID_HID;
   }

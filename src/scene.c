@@ -6,19 +6,10 @@
 #include <errno.h>
 #include <ini.h>
 #include <math.h>
-#include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
 
 #define INI_LINE_LIMIT 199 /* inih's INI_MAX_LINE (200) less the terminator */
-
-static void err_set(NsError *err, const char *fmt, ...) {
-  if (!err) return;
-  va_list ap;
-  va_start(ap, fmt);
-  vsnprintf(err->msg, sizeof err->msg, fmt, ap);
-  va_end(ap);
-}
 
 static void *field(Scene *s, const NsKey *k) { return (char *)s + k->offset; }
 static const void *cfield(const Scene *s, const NsKey *k) { return (const char *)s + k->offset; }
@@ -128,26 +119,26 @@ static int parse_list(const char *text, NsList *list, int append, const NsKey *k
     errno = 0;
     double v = strtod(p, &end);
     if (end == p || errno == ERANGE || !isfinite(v)) {
-      err_set(err, "%s[%s] %s: '%s' is not a comma-separated list of numbers in %s", where,
+      ns_err(err, "%s[%s] %s: '%s' is not a comma-separated list of numbers in %s", where,
               k->section, k->key, text, k->unit);
       return -1;
     }
     if (v < k->min || v > k->max) {
       char r[64];
       range_text(k, r, sizeof r);
-      err_set(err, "%s[%s] %s: entry %g is out of range; accepted %s %s", where, k->section,
+      ns_err(err, "%s[%s] %s: entry %g is out of range; accepted %s %s", where, k->section,
               k->key, v, r, k->unit);
       return -1;
     }
     if (list->n >= NS_LIST_MAX) {
-      err_set(err, "%s[%s] %s: more than %d entries", where, k->section, k->key, NS_LIST_MAX);
+      ns_err(err, "%s[%s] %s: more than %d entries", where, k->section, k->key, NS_LIST_MAX);
       return -1;
     }
     list->v[list->n++] = v;
     p = skip_ws(end);
     if (*p == ',') p++;
     else if (*p && !isdigit((unsigned char)*p) && *p != '-' && *p != '+' && *p != '.') {
-      err_set(err, "%s[%s] %s: unexpected '%c' in list '%s' (separate numbers by commas; the "
+      ns_err(err, "%s[%s] %s: unexpected '%c' in list '%s' (separate numbers by commas; the "
               "unit %s is in the key name)", where, k->section, k->key, *p, text, k->unit);
       return -1;
     }
@@ -171,12 +162,12 @@ static int key_assign(Scene *s, const NsKey *k, const char *text, int append, Ns
   case NS_KEY_DOUBLE: {
     double v;
     if (parse_number(text, &v)) {
-      err_set(err, "%s[%s] %s = '%s': expected a number in %s (the unit is in the key name), "
+      ns_err(err, "%s[%s] %s = '%s': expected a number in %s (the unit is in the key name), "
               "accepted %s", where, k->section, k->key, text, *k->unit ? k->unit : "no unit", r);
       return -1;
     }
     if (v < k->min || v > k->max) {
-      err_set(err, "%s[%s] %s = %g is out of range; accepted %s %s", where, k->section, k->key,
+      ns_err(err, "%s[%s] %s = %g is out of range; accepted %s %s", where, k->section, k->key,
               v, r, k->unit);
       return -1;
     }
@@ -186,12 +177,12 @@ static int key_assign(Scene *s, const NsKey *k, const char *text, int append, Ns
   case NS_KEY_INT: {
     double v;
     if (parse_number(text, &v) || v != floor(v)) {
-      err_set(err, "%s[%s] %s = '%s': expected an integer, accepted %s", where, k->section,
+      ns_err(err, "%s[%s] %s = '%s': expected an integer, accepted %s", where, k->section,
               k->key, text, r);
       return -1;
     }
     if (v < k->min || v > k->max) {
-      err_set(err, "%s[%s] %s = %g is out of range; accepted %s", where, k->section, k->key, v,
+      ns_err(err, "%s[%s] %s = %g is out of range; accepted %s", where, k->section, k->key, v,
               r);
       return -1;
     }
@@ -204,18 +195,18 @@ static int key_assign(Scene *s, const NsKey *k, const char *text, int append, Ns
       if (!strcmp(text, yes[i])) return *(int *)field(s, k) = 1, 0;
       if (!strcmp(text, no[i])) return *(int *)field(s, k) = 0, 0;
     }
-    err_set(err, "%s[%s] %s = '%s': expected true or false", where, k->section, k->key, text);
+    ns_err(err, "%s[%s] %s = '%s': expected true or false", where, k->section, k->key, text);
     return -1;
   }
   case NS_KEY_STRING:
     if (strlen(text) >= NS_STR_MAX) {
-      err_set(err, "%s[%s] %s: longer than %d characters", where, k->section, k->key,
+      ns_err(err, "%s[%s] %s: longer than %d characters", where, k->section, k->key,
               NS_STR_MAX - 1);
       return -1;
     }
     for (const char *p = text; *p; p++)
       if (!isalnum((unsigned char)*p) && !strchr("_-.+", *p)) {
-        err_set(err, "%s[%s] %s = '%s': use letters, digits and _-.+ only (it names files)",
+        ns_err(err, "%s[%s] %s = '%s': use letters, digits and _-.+ only (it names files)",
                 where, k->section, k->key, text);
         return -1;
       }
@@ -224,7 +215,7 @@ static int key_assign(Scene *s, const NsKey *k, const char *text, int append, Ns
   case NS_KEY_ENUM: {
     int idx = choice_index(k->choices, text);
     if (idx < 0) {
-      err_set(err, "%s[%s] %s = '%s': expected one of %s", where, k->section, k->key, text,
+      ns_err(err, "%s[%s] %s = '%s': expected one of %s", where, k->section, k->key, text,
               k->choices);
       return -1;
     }
@@ -280,14 +271,14 @@ static int scene_ini_handler(void *user, const char *section, const char *name, 
   if (!k) {
     c->failed = 1;
     if (!*section) {
-      err_set(c->err, "%skey '%s' is outside any [section]", where, name);
+      ns_err(c->err, "%skey '%s' is outside any [section]", where, name);
     } else if (!section_exists(section)) {
       const char *sug = closest_section(section);
-      err_set(c->err, "%sunknown section [%s]%s%s%s", where, section, sug ? "; did you mean [" : "",
+      ns_err(c->err, "%sunknown section [%s]%s%s%s", where, section, sug ? "; did you mean [" : "",
               sug ? sug : "", sug ? "]?" : "");
     } else {
       const NsKey *sug = closest_key(section, name);
-      err_set(c->err, "%sunknown key '%.80s' in [%s]; did you mean %s.%s?", where, name, section,
+      ns_err(c->err, "%sunknown key '%.80s' in [%s]; did you mean %s.%s?", where, name, section,
               sug ? sug->section : "?", sug ? sug->key : "?");
     }
     return 0;
@@ -296,7 +287,7 @@ static int scene_ini_handler(void *user, const char *section, const char *name, 
   int continued = (k == c->last && k->type == NS_KEY_LIST);
   if (c->seen[idx] && !continued) {
     c->failed = 1;
-    err_set(c->err, "%s[%s] %s is given twice", where, section, name);
+    ns_err(c->err, "%s[%s] %s is given twice", where, section, name);
     return 0;
   }
   c->seen[idx] = 1;
@@ -318,7 +309,7 @@ static int check_line_lengths(const char *text, const char *path, NsError *err) 
       continue;
     }
     if (++len > INI_LINE_LIMIT) {
-      err_set(err, "%s:%d: line longer than %d characters; continue long lists on indented "
+      ns_err(err, "%s:%d: line longer than %d characters; continue long lists on indented "
               "lines", path, line, INI_LINE_LIMIT);
       return -1;
     }
@@ -346,7 +337,7 @@ static int parse_text(Scene *s, const char *text, const char *path, NsError *err
   ParseCtx c = {.s = &trial, .err = err, .path = path, .reader = {text, 0}};
   int rc = ini_parse_stream(str_reader, &c.reader, scene_ini_handler, &c);
   if (rc > 0 && (!c.failed || rc < c.err_line)) {
-    err_set(err, "%s:%d: syntax error (expected [section] or key = value)", path, rc);
+    ns_err(err, "%s:%d: syntax error (expected [section] or key = value)", path, rc);
     return -1;
   }
   if (c.failed || rc) return -1;
@@ -361,7 +352,7 @@ int scene_load_string(Scene *s, const char *text, NsError *err) {
 int scene_load_file(Scene *s, const char *path, NsError *err) {
   FILE *f = fopen(path, "rb");
   if (!f) {
-    err_set(err, "%s: cannot open scene file: %s", path, strerror(errno));
+    ns_err(err, "%s: cannot open scene file: %s", path, strerror(errno));
     return -1;
   }
   size_t cap = 1 << 16, len = 0;
@@ -371,7 +362,7 @@ int scene_load_file(Scene *s, const char *path, NsError *err) {
     len += got;
     if (len + 1 == cap) {
       if (cap >= (size_t)64 << 20) {
-        err_set(err, "%s: scene file larger than 64 MiB", path);
+        ns_err(err, "%s: scene file larger than 64 MiB", path);
         free(buf);
         fclose(f);
         return -1;
@@ -383,12 +374,12 @@ int scene_load_file(Scene *s, const char *path, NsError *err) {
   }
   fclose(f);
   if (!buf) {
-    err_set(err, "%s: out of memory reading the scene", path);
+    ns_err(err, "%s: out of memory reading the scene", path);
     return -1;
   }
   buf[len] = 0;
   if (memchr(buf, 0, len)) {
-    err_set(err, "%s: binary data (NUL byte) in a scene file", path);
+    ns_err(err, "%s: binary data (NUL byte) in a scene file", path);
     free(buf);
     return -1;
   }
@@ -401,14 +392,14 @@ int scene_set(Scene *s, const char *assignment, NsError *err) {
   const char *eq = strchr(assignment, '=');
   const char *dot = strchr(assignment, '.');
   if (!eq || !dot || dot > eq) {
-    err_set(err, "--set '%s': expected section.key=value", assignment);
+    ns_err(err, "--set '%s': expected section.key=value", assignment);
     return -1;
   }
   char section[128], key[128], value[1024];
   size_t ls = (size_t)(dot - assignment), lk = (size_t)(eq - dot - 1);
   if (ls == 0 || ls >= sizeof section || lk == 0 || lk >= sizeof key ||
       strlen(eq + 1) >= sizeof value) {
-    err_set(err, "--set '%s': expected section.key=value", assignment);
+    ns_err(err, "--set '%s': expected section.key=value", assignment);
     return -1;
   }
   memcpy(section, assignment, ls), section[ls] = 0;
@@ -420,11 +411,11 @@ int scene_set(Scene *s, const char *assignment, NsError *err) {
   const NsKey *k = scene_key_find(section, key);
   if (!k) {
     if (!section_exists(section)) {
-      err_set(err, "--set %s.%s: unknown section [%s]; did you mean [%s]?", section, key, section,
+      ns_err(err, "--set %s.%s: unknown section [%s]; did you mean [%s]?", section, key, section,
               closest_section(section));
     } else {
       const NsKey *sug = closest_key(section, key);
-      err_set(err, "--set %s.%.80s: unknown key; did you mean %s.%s?", section, key,
+      ns_err(err, "--set %s.%.80s: unknown key; did you mean %s.%s?", section, key,
               sug ? sug->section : "?", sug ? sug->key : "?");
     }
     return -1;
@@ -438,77 +429,77 @@ int scene_set(Scene *s, const char *assignment, NsError *err) {
 int scene_validate(const Scene *s, NsError *err) {
   const char *w = "scene: ";
   if (s->load.off_ms < s->load.on_ms) {
-    err_set(err, "%s[load] off_ms = %g is before on_ms = %g", w, s->load.off_ms, s->load.on_ms);
+    ns_err(err, "%s[load] off_ms = %g is before on_ms = %g", w, s->load.off_ms, s->load.on_ms);
     return -1;
   }
   if (s->load.ramp_ms > 0 && s->load.on_ms + s->load.ramp_ms > s->load.off_ms) {
-    err_set(err, "%s[load] ramp_ms = %g does not fit between on_ms = %g and off_ms = %g", w,
+    ns_err(err, "%s[load] ramp_ms = %g does not fit between on_ms = %g and off_ms = %g", w,
             s->load.ramp_ms, s->load.on_ms, s->load.off_ms);
     return -1;
   }
   if (s->load.type == NS_LOAD_PRESSURE && !(s->load.pressure_kPa > 0)) {
-    err_set(err, "%s[load] type = pressure needs pressure_kPa > 0", w);
+    ns_err(err, "%s[load] type = pressure needs pressure_kPa > 0", w);
     return -1;
   }
   if (s->load.type == NS_LOAD_STRETCH && !(s->load.stretch_percent > 0)) {
-    err_set(err, "%s[load] type = stretch needs stretch_percent > 0", w);
+    ns_err(err, "%s[load] type = stretch needs stretch_percent > 0", w);
     return -1;
   }
   if (s->load.type != NS_LOAD_PRESSURE && s->load.pressure_kPa > 0) {
-    err_set(err, "%s[load] pressure_kPa = %g is set but type is not pressure", w,
+    ns_err(err, "%s[load] pressure_kPa = %g is set but type is not pressure", w,
             s->load.pressure_kPa);
     return -1;
   }
   if (s->load.type != NS_LOAD_STRETCH && s->load.stretch_percent > 0) {
-    err_set(err, "%s[load] stretch_percent = %g is set but type is not stretch", w,
+    ns_err(err, "%s[load] stretch_percent = %g is set but type is not stretch", w,
             s->load.stretch_percent);
     return -1;
   }
   if (s->bundle.layout == NS_LAYOUT_LIST) {
     const NsList *c = &s->bundle.centres_um, *d = &s->bundle.diameters_um;
     if (c->n == 0 || c->n % 2) {
-      err_set(err, "%s[bundle] layout = list needs centres_um as x,y pairs (got %d numbers)", w,
+      ns_err(err, "%s[bundle] layout = list needs centres_um as x,y pairs (got %d numbers)", w,
               c->n);
       return -1;
     }
     if (d->n != 1 && d->n != c->n / 2) {
-      err_set(err, "%s[bundle] diameters_um has %d entries for %d fibres (give one, or one "
+      ns_err(err, "%s[bundle] diameters_um has %d entries for %d fibres (give one, or one "
               "per fibre)", w, d->n, c->n / 2);
       return -1;
     }
   } else if (s->bundle.centres_um.n || s->bundle.diameters_um.n) {
-    err_set(err, "%s[bundle] centres_um/diameters_um need layout = list", w);
+    ns_err(err, "%s[bundle] centres_um/diameters_um need layout = list", w);
     return -1;
   }
   const NsList *hs = &s->material.hardening_stress_GPa, *he = &s->material.hardening_strain;
   if (s->material.hardening != 2 && (hs->n < 1 || hs->n != he->n || hs->n > 16)) {
-    err_set(err, "%s[material] hardening_stress_GPa and hardening_strain need the same number "
+    ns_err(err, "%s[material] hardening_stress_GPa and hardening_strain need the same number "
             "of points (1 to 16; got %d and %d)", w, hs->n, he->n);
     return -1;
   }
   for (int i = 1; i < hs->n && i < he->n; i++)
     if (!(he->v[i] > he->v[i - 1])) {
-      err_set(err, "%s[material] hardening_strain must increase (point %d)", w, i + 1);
+      ns_err(err, "%s[material] hardening_strain must increase (point %d)", w, i + 1);
       return -1;
     }
   if (s->material.region_E_GPa.n && s->material.region_E_GPa.n != 3) {
-    err_set(err, "%s[material] region_E_GPa needs 3 values (ECM, ICM, myelin)", w);
+    ns_err(err, "%s[material] region_E_GPa needs 3 values (ECM, ICM, myelin)", w);
     return -1;
   }
   if (s->material.region_nu.n && s->material.region_nu.n != 3) {
-    err_set(err, "%s[material] region_nu needs 3 values (ECM, ICM, myelin)", w);
+    ns_err(err, "%s[material] region_nu needs 3 values (ECM, ICM, myelin)", w);
     return -1;
   }
   const NsList *edges[3] = {&s->grid.x_edges_um, &s->grid.y_edges_um, &s->grid.z_edges_um};
   for (int a = 0; a < 3; a++) {
     const NsList *e = edges[a];
     if (e->n == 1) {
-      err_set(err, "%s[grid] %c_edges_um needs at least two node coordinates", w, 'x' + a);
+      ns_err(err, "%s[grid] %c_edges_um needs at least two node coordinates", w, 'x' + a);
       return -1;
     }
     for (int i = 1; i < e->n; i++)
       if (!(e->v[i] > e->v[i - 1])) {
-        err_set(err, "%s[grid] %c_edges_um must increase (entry %d: %g after %g)", w, 'x' + a,
+        ns_err(err, "%s[grid] %c_edges_um must increase (entry %d: %g after %g)", w, 'x' + a,
                 i + 1, e->v[i], e->v[i - 1]);
         return -1;
       }

@@ -7,7 +7,6 @@
 #include "sim_electric.h"
 
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -40,14 +39,6 @@ struct Elec {
   long steps;
 };
 
-static void err_set(NsError *err, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
-static void err_set(NsError *err, const char *fmt, ...) {
-  va_list ap;
-  va_start(ap, fmt);
-  vsnprintf(err->msg, sizeof err->msg, fmt, ap);
-  va_end(ap);
-}
-
 MembraneState *elec_membrane(Elec *e) { return &e->ms; }
 double elec_dt_ms(const Elec *e) { return e->dt; }
 
@@ -60,7 +51,7 @@ static int list_has(const NsList *l, int v) {
 int elec_check(const Scene *s, const Geometry *g, NsError *err) {
   int nf = g->bundle.nfibre;
   if (s->stimulus.enabled && s->stimulus.fibre > nf) {
-    err_set(err, "[stimulus] fibre = %d but the bundle has %d fibres", s->stimulus.fibre, nf);
+    ns_err(err, "[stimulus] fibre = %d but the bundle has %d fibres", s->stimulus.fibre, nf);
     return NS_ERR_INPUT;
   }
   const NsList *lists[2] = {&s->membrane.traumatised_fibres, &s->output.probe_fibres};
@@ -69,12 +60,12 @@ int elec_check(const Scene *s, const Geometry *g, NsError *err) {
     for (int i = 0; i < lists[l]->n; i++) {
       double v = lists[l]->v[i];
       if (v != floor(v) || v < 1 || v > nf) {
-        err_set(err, "%s: entry %g is not a fibre number in 1..%d", names[l], v, nf);
+        ns_err(err, "%s: entry %g is not a fibre number in 1..%d", names[l], v, nf);
         return NS_ERR_INPUT;
       }
     }
   if (s->numerics.dt_us * 1e-3 > s->scene.t_end_ms) {
-    err_set(err, "[numerics] dt_us = %g is longer than the run ([scene] t_end_ms = %g)",
+    ns_err(err, "[numerics] dt_us = %g is longer than the run ([scene] t_end_ms = %g)",
             s->numerics.dt_us, s->scene.t_end_ms);
     return NS_ERR_INPUT;
   }
@@ -113,7 +104,7 @@ static int patch_parameters(Elec *e, const Scene *s, NsError *err) {
       my.axolemma_C_uF_cm2 = s->membrane.cm_uF_cm2;
       my.n_lamellae = s->membrane.myelin_lamellae;
       if (membrane_internode_series(&my, &giL, &ci)) {
-        err_set(err, "membrane: invalid myelin parameters for fibre #%d", f + 1);
+        ns_err(err, "membrane: invalid myelin parameters for fibre #%d", f + 1);
         return NS_ERR_INPUT;
       }
     }
@@ -262,7 +253,7 @@ int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
   e->alpha_mV2 = e->mp.alpha_per_mV2;
   ptrdiff_t np = g->patches.n;
   int rc = membrane_state_create(&e->ms, np, s->membrane.AC > 0);
-  if (rc) return err_set(err, "membrane: out of memory for %td patches", np), rc;
+  if (rc) return ns_err(err, "membrane: out of memory for %td patches", np), rc;
   e->v_patch = ns_alloc_double(np);
   e->area_cm2 = ns_alloc_double(np);
   if (!e->v_patch || !e->area_cm2) return NS_ERR_MEMORY;
@@ -284,7 +275,7 @@ int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
       SliceMean sm = slice_mean(e, f, k);
       double vr = membrane_rest_potential(&e->mp, sm.gNa, sm.gK, sm.gL, sm.ac, sm.eps, sm.eps_pl);
       if (!isfinite(vr)) {
-        err_set(err, "membrane: fibre #%d slice %d has no stable resting potential in "
+        ns_err(err, "membrane: fibre #%d slice %d has no stable resting potential in "
                 "[-150, 60] mV (check E_*_mV, conductances and the prescribed strain)", f + 1, k);
         return NS_ERR_INPUT;
       }
@@ -324,7 +315,7 @@ static int membrane_trouble(const Elec *e, double t, NsError *err) {
               !(ms->h[i] >= 0 && ms->h[i] <= 1) || !(ms->nk[i] >= 0 && ms->nk[i] <= 1);
     if (!bad) continue;
     int f = e->g->patches.fibre[i], k = e->g->patches.k[i];
-    err_set(err, "membrane: at t = %.6g ms, patch %td (fibre #%d, slice %d, z = %.4g um): "
+    ns_err(err, "membrane: at t = %.6g ms, patch %td (fibre #%d, slice %d, z = %.4g um): "
             "I = %g uA/cm^2, m = %g, h = %g, n = %g, V = %g mV; likely cause: a step too long "
             "for the gate scheme (numerics.dt_us = %g; Rush-Larsen is unconditionally stable) "
             "or a non-finite input strain", t, i, f + 1, k,
@@ -362,7 +353,7 @@ int elec_step(Elec *e, double t, NsTimers *tm, NsError *err) {
   if (rc) {
     char m[NS_ERR_MAX];
     snprintf(m, sizeof m, "%s", err->msg);
-    err_set(err, "at t = %.6g ms: %s", t, m);
+    ns_err(err, "at t = %.6g ms: %s", t, m);
     return rc;
   }
   if (rl2) { /* Strang: the second half of the gate step at the new V */

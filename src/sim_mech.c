@@ -5,7 +5,6 @@
 #include "sim_mech.h"
 
 #include <math.h>
-#include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -29,13 +28,6 @@ struct Mechs {
   long solves, sweeps;
 };
 
-static void err_set(NsError *err, const char *fmt, ...) {
-  va_list ap;
-  va_start(ap, fmt);
-  vsnprintf(err->msg, sizeof err->msg, fmt, ap);
-  va_end(ap);
-}
-
 MechState *mechs_state(Mechs *m) { return &m->st; }
 
 static void material_from_scene(MechMaterial *mat, const Scene *s, int region, NsError *err,
@@ -51,7 +43,7 @@ static void material_from_scene(MechMaterial *mat, const Scene *s, int region, N
     mat->npts = sy->n;
     for (int i = 0; i < sy->n; i++) mat->sy_Pa[i] = sy->v[i] * 1e9, mat->ep[i] = es->v[i];
     if (mat->ep[0] != 0) {
-      err_set(err, "[material] hardening = abaqus: the first hardening_strain must be 0 (the "
+      ns_err(err, "[material] hardening = abaqus: the first hardening_strain must be 0 (the "
               "initial yield point), got %g", mat->ep[0]);
       *rc = NS_ERR_INPUT;
     }
@@ -59,7 +51,7 @@ static void material_from_scene(MechMaterial *mat, const Scene *s, int region, N
     double eps[MECH_MAXPTS], sig[MECH_MAXPTS];
     for (int i = 0; i < sy->n; i++) eps[i] = es->v[i], sig[i] = sy->v[i] * 1e9;
     if (mech_material_set_total_strain_table(mat, sy->n, eps, sig)) {
-      err_set(err, "[material] hardening = literal: the table does not give a yield curve");
+      ns_err(err, "[material] hardening = literal: the table does not give a yield curve");
       *rc = NS_ERR_INPUT;
     }
   }
@@ -117,7 +109,7 @@ int mechs_create(Mechs **out, const Scene *s, const Geometry *g, NsError *err) {
   int rc = mechs_params(&p, s, g, err);
   if (rc) return rc;
   if ((rc = mech_create(&m->st, &g->grid, &p, g->region))) {
-    err_set(err, "mechanics: %s", m->st.errmsg[0] ? m->st.errmsg : "cannot create the solid");
+    ns_err(err, "mechanics: %s", m->st.errmsg[0] ? m->st.errmsg : "cannot create the solid");
     return rc;
   }
   ptrdiff_t np = m->np = g->patches.n;
@@ -181,7 +173,7 @@ int mechs_advance(Mechs *m, double t_ms, NsTimers *tm, NsError *err) {
     m->sweeps += info.iterations;
   }
   if (rc) {
-    err_set(err, "mechanics at t = %.6g ms: %s (last relative residual %.3g after %ld sweeps; "
+    ns_err(err, "mechanics at t = %.6g ms: %s (last relative residual %.3g after %ld sweeps; "
             "likely cause: %s)", t_ms, m->st.errmsg[0] ? m->st.errmsg : "solve failed",
             info.residual, info.iterations,
             rc == NS_ERR_NUMERIC ? "an inverted element or a step above the stable limit; "

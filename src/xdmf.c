@@ -3,20 +3,12 @@
  * attributes, nnode node attributes, 3*nnode node vectors. */
 #include <errno.h>
 #include <libgen.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
 
 #include "nervesim/output.h"
-
-static void err_set(NsError *err, const char *fmt, ...) {
-  va_list ap;
-  va_start(ap, fmt);
-  vsnprintf(err->msg, sizeof err->msg, fmt, ap);
-  va_end(ap);
-}
 
 static size_t dset_size(hid_t f, const char *path) {
   hid_t d = H5Dopen2(f, path, H5P_DEFAULT);
@@ -71,7 +63,7 @@ int output_write_xdmf(const char *h5_path, hid_t f, const Geometry *g, NsError *
   const char *h5 = basename(base); /* the sidecar sits beside the file */
   FILE *x = fopen(tmp, "w");
   if (!x) {
-    err_set(err, "%s: cannot write the XDMF sidecar: %s", tmp, strerror(errno));
+    ns_err(err, "%s: cannot write the XDMF sidecar: %s", tmp, strerror(errno));
     return -1;
   }
   fprintf(x, "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n  <Domain>\n");
@@ -104,7 +96,7 @@ int output_write_xdmf(const char *h5_path, hid_t f, const Geometry *g, NsError *
   io_free_list(snaps, ns);
   fprintf(x, "  </Domain>\n</Xdmf>\n");
   if (fclose(x) || rename(tmp, xpath)) {
-    err_set(err, "%s: cannot write the XDMF sidecar", xpath);
+    ns_err(err, "%s: cannot write the XDMF sidecar", xpath);
     unlink(tmp);
     return -1;
   }

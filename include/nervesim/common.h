@@ -25,6 +25,14 @@ typedef enum {
   NS_ERR_INTERNAL = 5
 } NsStatus;
 
+/* An error message that names the file, key, value or place and what was expected. */
+#define NS_ERR_MAX 1024
+typedef struct {
+  char msg[NS_ERR_MAX];
+} NsError;
+/* printf-style; err may be NULL. */
+void ns_err(NsError *err, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+
 /* Round n up to a multiple of NS_PAD (leading dimension of padded SoA arrays). */
 static inline ptrdiff_t ns_pad(ptrdiff_t n) { return (n + NS_PAD - 1) / NS_PAD * NS_PAD; }
 

@@ -5,13 +5,10 @@
 #include <stddef.h>
 #include <stdio.h>
 
+#include "nervesim/common.h"
+
 #define NS_LIST_MAX 64
 #define NS_STR_MAX 256
-#define NS_ERR_MAX 1024
-
-typedef struct {
-  char msg[NS_ERR_MAX];
-} NsError;
 
 typedef struct {
   int n;
