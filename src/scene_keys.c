@@ -219,6 +219,17 @@ static const NsKey KEYS[] = {
     {"material", "region_nu", NS_KEY_LIST, OFF(material.region_nu), "", -0.99, 0.4999, NULL, "",
      "per region ECM, ICM, myelin; empty = nu everywhere"},
 
+    {"coupling", "piezo", NS_KEY_BOOL, OFF(coupling.piezo), "true", 0, 1, NULL, "",
+     "voltage -> mechanics: the membrane's piezo thickness change as an eigenstrain of its cut "
+     "cells (nodes of Ranvier only in myelinated fibres); needs both modules"},
+    {"coupling", "strain", NS_KEY_BOOL, OFF(coupling.strain), "true", 0, 1, NULL, "",
+     "mechanics -> membrane: each patch's areal and plastic strain drive its channels"},
+    {"coupling", "piezo_nm_per_100mV", NS_KEY_DOUBLE, OFF(coupling.piezo_nm_per_100mV), "1",
+     -100, 100, NULL, "nm/100mV", "thinning per depolarisation [U: seed, Zhang et al. 2001]"},
+    {"coupling", "piezo_tol_mV", NS_KEY_DOUBLE, OFF(coupling.piezo_tol_mV), "2", 1e-6, 1e3,
+     NULL, "mV", "re-solve the mechanics when some patch's V moved this much since the last "
+     "piezo equilibrium"},
+
     {"numerics", "dt_us", NS_KEY_DOUBLE, OFF(numerics.dt_us), "10", 1e-6, 1e6, NULL, "us",
      "membrane (electrical) time step"},
     {"numerics", "gate_scheme", NS_KEY_ENUM, OFF(numerics.gate_scheme), "rl", 0, 0, "rl|fe|rl2",

@@ -304,8 +304,15 @@ void elec_destroy(Elec *e) {
 static void gather_patch_voltage(ptrdiff_t n, const int16_t *restrict fibre,
                                  const int32_t *restrict k, ptrdiff_t ld,
                                  const double *restrict v, double *restrict vp) {
-#pragma omp parallel for simd default(none) shared(n, fibre, k, ld, v, vp) schedule(static)
+#pragma omp parallel for simd default(none) shared(n, fibre, k, ld, v, vp) schedule(static) \
+    if (n > 16384) /* below that a parallel region costs more than the loop */
   for (ptrdiff_t i = 0; i < n; i++) vp[i] = v[fibre[i] * ld + k[i]];
+}
+
+const double *elec_patch_voltage(Elec *e) {
+  const Patches *p = &e->g->patches;
+  gather_patch_voltage(p->n, p->fibre, p->k, e->cable.ld, e->v, e->v_patch);
+  return e->v_patch;
 }
 
 static int membrane_trouble(const Elec *e, double t, NsError *err) {

@@ -29,4 +29,6 @@ void elec_summary(const Elec *e, const Scene *s, NsSummary *sum);
 /* The stable-step report: every limit, the step chosen, the expected cost. */
 void elec_describe(FILE *f, const Scene *s, const Geometry *g);
 MembraneState *elec_membrane(Elec *e);
+/* The patches' present potential (gathered from the cables), n = patches. */
+const double *elec_patch_voltage(Elec *e);
 double elec_dt_ms(const Elec *e);

@@ -21,6 +21,8 @@ struct Mechs {
   ptrdiff_t np, *pcell;          /* patch cells (ptrdiff_t for the sampler) */
   double *pnormal, *eps_log, *areal, *ep; /* per patch, refreshed after each solve */
   int fresh;                     /* patch samples match the current state */
+  int changed;                   /* solved since the last observation */
+  int strain_pending;            /* solved since the membrane last took the strains */
   int nprobe, *probe_fibre, nsamp, cap;
   ptrdiff_t *probe_patch;
   double *samples;               /* [probe][NMQ][cap] */
@@ -168,7 +170,7 @@ int mechs_advance(Mechs *m, double t_ms, NsTimers *tm, NsError *err) {
   int rc = mech_advance(&m->st, t_ms * 1e-3, &info);
   ns_timer_stop(tm, id);
   if (!info.asleep) {
-    m->fresh = 0;
+    m->fresh = 0, m->changed = 1, m->strain_pending = 1;
     m->solves += info.increments;
     m->sweeps += info.iterations;
   }
@@ -201,8 +203,9 @@ static void cell_displacement(const MechState *st, ptrdiff_t c, double u[3]) {
 }
 
 void mechs_observe(Mechs *m, double t, int record) {
-  int moved = !m->fresh;
+  int moved = m->changed;
   refresh_patches(m);
+  m->changed = 0;
   if (moved) { /* the state changed: update the per-fibre extremes */
     const Patches *p = &m->g->patches;
     int after = t >= m->off_ms;
@@ -238,9 +241,12 @@ void mechs_observe(Mechs *m, double t, int record) {
   m->nsamp++;
 }
 
-void mechs_patch_strains(Mechs *m, double *eps_total, double *eps_plastic) {
+int mechs_patch_strains(Mechs *m, double *eps_total, double *eps_plastic) {
+  if (!m->strain_pending) return 0;
+  m->strain_pending = 0;
   refresh_patches(m);
   for (ptrdiff_t i = 0; i < m->np; i++) eps_total[i] = m->areal[i], eps_plastic[i] = m->ep[i];
+  return 1;
 }
 
 int mechs_write(const Mechs *m, hid_t out) {

@@ -24,8 +24,9 @@ int mechs_write(const Mechs *m, hid_t out);
 int mechs_snapshot(const Mechs *m, hid_t out, int index);
 void mechs_summary(const Mechs *m, NsSummary *sum);
 MechState *mechs_state(Mechs *m);
-/* Per-patch membrane strains for the coupling: areal (law measure) and plastic. */
-void mechs_patch_strains(Mechs *m, double *eps_total, double *eps_plastic);
+/* Per-patch membrane strains for the coupling: areal (the law's measure) and plastic; copies
+ * and returns 1 only when the solid moved since the last call. */
+int mechs_patch_strains(Mechs *m, double *eps_total, double *eps_plastic);
 void mechs_describe(FILE *f, const Scene *s, const Geometry *g);
 /* Scene -> module parameters. */
 int mechs_params(MechParams *p, const Scene *s, const Geometry *g, NsError *err);

@@ -97,6 +97,10 @@ typedef struct {
     NsList region_E_GPa, region_nu; /* ECM, ICM, myelin; empty = E_GPa, nu everywhere */
   } material;
   struct {
+    int piezo, strain;
+    double piezo_nm_per_100mV, piezo_tol_mV;
+  } coupling;
+  struct {
     double dt_us;
     int gate_scheme; /* rl|fe|rl2 */
     int fast_kernels;

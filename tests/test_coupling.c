@@ -1,0 +1,156 @@
+/* Two-way coupling: the piezo eigenstrain's volume integral, the membrane thinning that an
+ * action potential drives through the solid, and strain-shifted reversal potentials that the
+ * plastic strain keeps after unloading. Small scenes so the whole file runs in seconds. */
+#include "ns_test.h"
+
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "../src/sim.h"
+#include "nervesim/common.h"
+#include "nervesim/couple.h"
+#include "nervesim/io.h"
+#include "nervesim/output.h"
+
+static const char *BASE =
+    "[bundle]\nlayout = list\ncentres_um = 0.7, 0.7\ndiameters_um = 0.7\nlength_um = 1.4\n"
+    "[grid]\ncells_per_diameter = 6\nhz_um = 0.35\n[stimulus]\nfibre = 1\n"
+    "[output]\nprobe_interval_ms = 0.1\n";
+
+static void scene_of(Scene *s, const char *extra) {
+  char text[2048];
+  NsError e;
+  snprintf(text, sizeof text, "%s%s", BASE, extra);
+  scene_defaults(s);
+  if (scene_load_string(s, text, &e) || scene_validate(s, &e)) fail_msg("%s", e.msg);
+}
+
+/* The eigenstrain integrates to thickness change x area: sum_c tr(eig_c) V_c = sum_p dt_p A_p. */
+static void test_piezo_volume_integral(void **st) {
+  (void)st;
+  for (int myel = 0; myel < 2; myel++) {
+    Scene s;
+    scene_of(&s, myel ? "[bundle]\nfibre_type = myelinated\nnode_spacing_um = 0.7\n"
+                        "node_length_um = 0.35\n" : "");
+    Geometry g;
+    NsError e;
+    if (geometry_create(&g, &s, &e)) fail_msg("%s", e.msg);
+    ptrdiff_t np = g.patches.n, nc = g.grid.ncell;
+    double *V = calloc(np, sizeof(double)), *Vr = calloc(np, sizeof(double));
+    double *w = calloc(np, sizeof(double)), *vol = calloc(nc, sizeof(double));
+    double *eig = calloc(6 * nc, sizeof(double));
+    double expect = 0, wmax = 0;
+    for (ptrdiff_t p = 0; p < np; p++) {
+      Vr[p] = -65, V[p] = 35; /* +100 mV: 1 nm thinner (physics.md f 13) */
+      w[p] = myel ? g.patches.node_fraction[p] : 1.0;
+      expect += -1e-9 * w[p] * g.patches.area[p];
+      if (w[p] > wmax) wmax = w[p];
+    }
+    for (ptrdiff_t c = 0; c < nc; c++) {
+      int i, j, k;
+      grid_cell_ijk(&g.grid, c, &i, &j, &k);
+      vol[c] = g.grid.hx[i] * g.grid.hy[j] * g.grid.hz[k];
+    }
+    double dmax = couple_piezo_eigenstrain(np, g.patches.cell, g.patches.nx, g.patches.ny,
+                                           g.patches.area, w, V, Vr, 0.01, vol, nc, eig);
+    double got = 0;
+    for (ptrdiff_t c = 0; c < nc; c++) got += (eig[c] + eig[nc + c] + eig[2 * nc + c]) * vol[c];
+    printf("%s: integral %.6e m^3, thickness x area %.6e m^3\n", myel ? "myelinated" : "unmyelinated",
+           got, expect);
+    assert_rel(got, expect, 1e-12);
+    assert_close(dmax, wmax, 1e-12); /* 1 nm where the membrane is fully active */
+    if (myel) assert_true(fabs(expect) < 0.75 * 1e-9 * 2 * M_PI * g.bundle.r_mid[0] * g.bundle.length);
+    free(V), free(Vr), free(w), free(vol), free(eig);
+    geometry_destroy(&g);
+  }
+}
+
+typedef struct {
+  double *t, *V, *ux, *ENa;
+  size_t n;
+} Trace;
+
+static Trace run_trace(const char *extra) {
+  Scene s;
+  scene_of(&s, extra);
+  Geometry g;
+  NsError e;
+  if (geometry_create(&g, &s, &e)) fail_msg("%s", e.msg);
+  char path[64];
+  snprintf(path, sizeof path, "/tmp/ns_test_coupling_%d.h5", (int)getpid());
+  NsH5 h;
+  if (io_create(&h, path, 1, &e)) fail_msg("%s", e.msg);
+  NsTimers tm = {0};
+  SimOptions o = {.quiet = 1, .timers = &tm};
+  NsSummary sum;
+  summary_init(&sum, 1);
+  if (sim_run(&s, &g, h.file, &sum, &o, &e)) fail_msg("%s", e.msg);
+  if (output_write_scene(h.file, &s) || io_commit(&h, &e)) fail_msg("write");
+  Trace tr = {0};
+  hid_t f = io_open_read(path, &e);
+  size_t n;
+  if (f < 0 || io_read_f64(f, "/probes/f1/time_ms", &tr.t, &tr.n) ||
+      io_read_f64(f, "/probes/f1/V_mV", &tr.V, &n) || io_read_f64(f, "/probes/f1/ux_nm", &tr.ux, &n) ||
+      io_read_f64(f, "/probes/f1/E_Na_mV", &tr.ENa, &n))
+    fail_msg("cannot read the probe");
+  H5Fclose(f);
+  unlink(path);
+  summary_free(&sum);
+  geometry_destroy(&g);
+  return tr;
+}
+
+static void free_trace(Trace *t) { free(t->t), free(t->V), free(t->ux), free(t->ENa); }
+
+/* An action potential thins the membrane (1 nm per 100 mV): the +x patch's cell moves inward
+ * while V is up and comes back with V. Uncoupled (piezo off) nothing moves. */
+static void test_action_potential_moves_membrane(void **st) {
+  (void)st;
+  Trace a = run_trace("[scene]\nt_end_ms = 30\n[stimulus]\nstart_ms = 20\n[coupling]\npiezo_tol_mV = 2\n");
+  Trace b = run_trace("[scene]\nt_end_ms = 30\n[stimulus]\nstart_ms = 20\n[coupling]\npiezo = false\n");
+  size_t ipk = 0;
+  double umin = 0;
+  for (size_t i = 0; i < a.n; i++) {
+    if (a.V[i] > a.V[ipk]) ipk = i;
+    if (a.ux[i] < umin) umin = a.ux[i];
+  }
+  printf("AP peak %.2f mV at %.2f ms: ux %.4f nm (min %.4f); at end V %.3f mV, ux %.4f nm\n",
+         a.V[ipk], a.t[ipk], a.ux[ipk], umin, a.V[a.n - 1], a.ux[a.n - 1]);
+  assert_true(a.V[ipk] > 20);
+  assert_true(a.ux[ipk] < -0.05 && a.ux[ipk] > -1.0); /* inward, below the 1 nm thinning */
+  assert_true(fabs(a.ux[a.n - 1]) < 0.1 * fabs(umin));  /* back with V */
+  for (size_t i = 0; i < b.n; i++) assert_close(b.ux[i], 0, 0);
+  free_trace(&a), free_trace(&b);
+}
+
+/* 30 % stretch (beyond the 21 % yield strain): E_Na falls while loaded and stays lower after
+ * the load is removed, through the plastic strain; with coupling.strain = false it stays 50. */
+static void test_stretch_shifts_channels_permanently(void **st) {
+  (void)st;
+  const char *common = "[scene]\nt_end_ms = 6\n[load]\ntype = stretch\nstretch_percent = 30\n"
+                       "on_ms = 1\noff_ms = 3\n[stimulus]\nenabled = false\n";
+  char buf[512];
+  Trace a = run_trace(common);
+  snprintf(buf, sizeof buf, "%s[coupling]\nstrain = false\n", common);
+  Trace b = run_trace(buf);
+  double ena_load = NAN, ena_after = a.ENa[a.n - 1];
+  for (size_t i = 0; i < a.n; i++)
+    if (a.t[i] > 2 && a.t[i] < 3) ena_load = a.ENa[i];
+  printf("E_Na: %.3f mV before, %.3f loaded, %.3f after unloading (uncoupled %.3f)\n", a.ENa[0],
+         ena_load, ena_after, b.ENa[b.n - 1]);
+  assert_close(a.ENa[0], 50, 1e-12);
+  assert_true(ena_load < 49);
+  assert_true(ena_after < 50 - 0.1 && ena_after > ena_load); /* partly recovered, kept by PE */
+  assert_close(b.ENa[b.n - 1], 50, 1e-12);
+  free_trace(&a), free_trace(&b);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_piezo_volume_integral),
+      cmocka_unit_test(test_action_potential_moves_membrane),
+      cmocka_unit_test(test_stretch_shifts_channels_permanently),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
