@@ -4,6 +4,11 @@
  * element-step must move (counted below) at the measured rate over a STREAM triad measured
  * with the same thread count. verified = optimised kernel matches the reference kernel to
  * 1e-12 and two runs are bit-identical.
+ * Production solves: the default scene's mechanics grid (31 x 31 x 80 cells, 0.07 x 0.07 x 0.25 um,
+ * one material) under 5 % stretch and 192 kPa, load on (2 ms) and off (67 ms) with the default
+ * quasi-static solver, 2 threads, median of 3 (machine shared): items_per_s = solve sequences
+ * per second, ns_per_item = ns per sequence, roofline_fraction = evaluations per sequence
+ * (the column's other meaning does not apply), verified = converged and bit-identical repeats.
  * CSV: kernel,threads,items_per_s,ns_per_item,roofline_fraction,verified */
 #include <math.h>
 #include <omp.h>
@@ -49,6 +54,43 @@ static double triad(int threads) {
  * r read+write (48); update reads minv (8), mask (1), r (24), rprev rw (48), v rw (48), u rw (48). */
 static const double BYTES_SWEEP = 24 + 24 + 48 + 8 + 48 + 8 + 1 + 24 + 48 + 48 + 48;
 static const double BYTES_KERNEL = 24 + 24 + 48 + 8 + 48;
+
+/* One production solve sequence (load on at 2 ms, off at 67 ms). */
+static int production_once(int load, double *t, long *evals, double *uz) {
+  Grid g;
+  if (grid_create_uniform(&g, 31, 31 * 0.07e-6, 31, 31 * 0.07e-6, 80, 20e-6) != NS_OK) return 0;
+  MechParams p;
+  mech_params_default(&p);
+  if (load == 0) p.load.stretch = 1, p.load.end_displacement_m = 0.05 * 20e-6;
+  else p.load.pressure_Pa = 192e3;
+  MechState st;
+  if (mech_create(&st, &g, &p, NULL) != NS_OK) return 0;
+  MechSolveInfo a, b;
+  double t0 = now();
+  int ok = mech_advance(&st, 3e-3, &a) == NS_OK && mech_advance(&st, 70e-3, &b) == NS_OK;
+  *t = now() - t0;
+  *evals = a.iterations + b.iterations;
+  *uz = st.u[2 * st.ns + st.nnode - 1];
+  mech_destroy(&st);
+  grid_destroy(&g);
+  return ok;
+}
+
+static void production_rows(void) {
+  omp_set_num_threads(2);
+  for (int load = 0; load < 2; load++) {
+    double t[3], uz[3];
+    long ev[3];
+    int ok = 1;
+    for (int r = 0; r < 3; r++) ok &= production_once(load, &t[r], &ev[r], &uz[r]);
+    ok &= ev[0] == ev[1] && ev[1] == ev[2] && uz[0] == uz[1] && uz[1] == uz[2];
+    qsort(t, 3, sizeof *t, cmp);
+    printf("# production %s: %.2f %.2f %.2f s, %ld evaluations\n", load ? "192 kPa" : "5 % stretch",
+           t[0], t[1], t[2], ev[0]);
+    printf("%s,2,%.4g,%.4g,%ld,%d\n", load ? "mech_solve_prod_192kPa" : "mech_solve_prod_stretch5",
+           1.0 / t[1], 1e9 * t[1], ev[0], ok);
+  }
+}
 
 int main(int argc, char **argv) {
   int nx = 64, ny = 64, nz = 32;
@@ -123,5 +165,7 @@ int main(int argc, char **argv) {
     mech_destroy(&st);
   }
   grid_destroy(&g);
+  if (argc > 2 && atoi(argv[2]) == 0) return 0;  /* bench_mech N 0: kernels only */
+  production_rows();
   return 0;
 }

@@ -25,6 +25,7 @@ void mech_params_default(MechParams *p) {
   p->qs_solver = MECH_QS_CG;  /* FAS is opt-in: it does not beat relaxation yet (mech_mg.c) */
   p->qs_elastic_increment = 1.0;
   p->qs_elastic_strain = 0.02;
+  p->qs_cg_coarse = 1;
   p->mg_pre = 8;
   p->mg_post = 8;
   p->mg_coarse_iter = 400;
@@ -471,8 +472,29 @@ static double max_strain_change(const MechState *st) {
  * exact predictor). Returns the load factor reached in *lk; *plastic = 1 when yield was hit. */
 static int elastic_step(MechState *st, double lam_to, double t_to, double lam_all, double t_all,
                         MechSolveInfo *loc, int *plastic) {
-  const double lam0 = st->lambda_n, t0 = st->time_s;
-  (void)t0;
+  const double lam0 = st->lambda_n;
+  /* cut the step before the trial so that the trial is the committed solve: the strain per
+   * unit load of the last elastic trial, or the homogeneous (affine) estimate at the start */
+  double rate = st->strain_per_load;
+  if (!(rate > 0)) {
+    if (st->p.load.stretch && !st->released) {
+      rate = fabs(st->p.load.end_displacement_m) / (st->g->zn[st->g->nz] - st->g->zn[0]);
+    } else if (st->p.load.pressure_Pa != 0.0) {
+      double Emin = INFINITY, numax = 0;
+      for (int r = 0; r < MECH_NREGION; r++) {
+        const MechMatK *m = &st->matk[r];
+        Emin = fmin(Emin, m->mu * (3 * m->lam + 2 * m->mu) / (m->lam + m->mu));
+        numax = fmax(numax, 0.5 * m->lam / (m->lam + m->mu));
+      }
+      rate = fabs(st->p.load.pressure_Pa) * fmax(1 - numax, 2 * numax) / Emin;
+    }
+  }
+  const double cut = 0.95 * st->p.qs_elastic_strain;
+  if (rate > 0 && fabs(lam_to - lam0) * rate > cut) {
+    lam_to = lam0 + (lam_to > lam0 ? 1 : -1) * cut / rate;
+    t_to = lam_all != lam0 ? st->time_s + (t_all - st->time_s) * (lam_to - lam0) / (lam_all - lam0)
+                           : t_all;
+  }
   MechMatK saved[MECH_NREGION];
   memcpy(saved, st->matk, sizeof saved);
   for (int r = 0; r < MECH_NREGION; r++) st->matk[r].sy0 = INFINITY, st->matk[r].nseg = 0;
@@ -486,6 +508,7 @@ static int elastic_step(MechState *st, double lam_to, double t_to, double lam_al
   double ty = first_yield_fraction(st);
   *plastic = ty < 1.0;
   const double ds = max_strain_change(st);  /* bound the strain per step (hypoelastic rate */
+  if (lam_to != lam0 && ds > 0) st->strain_per_load = ds / fabs(lam_to - lam0);
   if (ds * ty > st->p.qs_elastic_strain)    /* integration and the energy trapezoid) */
     ty = st->p.qs_elastic_strain / ds;
   double lk = lam_to;

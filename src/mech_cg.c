@@ -1,7 +1,8 @@
 /* Quasi-static increment by nonlinear preconditioned conjugate gradients (MECH_QS_CG).
  *
  * Minimises the increment's potential with Polak-Ribiere(+) directions preconditioned by the
- * Gershgorin nodal masses (the same diagonal that makes dynamic relaxation stable), restarted
+ * Gershgorin nodal masses (the same diagonal that makes dynamic relaxation stable) plus, by
+ * default (qs_cg_coarse), an additive axial-slab coarse level (below), restarted
  * when beta < 0 or every `restart` iterations (Shewchuk 1994, "An introduction to the conjugate
  * gradient method without the agonizing pain", sec. 14: nonlinear CG with a secant line search).
  * One force evaluation per iteration: the secant probe r(u + s d) gives K d ~ -(r(u+sd) - r(u))/s,
@@ -15,6 +16,7 @@
  * one by one; there is no kinetic-energy test to pass.
  * All reductions are sequential in node order: bit-identical for a fixed thread count. */
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "mech_internal.h"
@@ -31,8 +33,201 @@ static double dot_free(const MechState *st, const double *a, const double *b) {
   return s;
 }
 
-/* From the prepared start st->u. Scratch: st->v (direction d), st->rprev (residual at u),
- * st->cg_rold (residual of the previous iterate); st->r receives the probe residuals. */
+/* ---- two-level preconditioner: axial-slab coarse space -------------------------------
+ * The slow modes of a slender near-incompressible block under a diagonal (mass) preconditioner
+ * are smooth along the axis: lateral contraction varying with z, axial stretch, bending,
+ * torsion. The coarse space spans them: per displacement component, the in-plane polynomials
+ * {1, x, y, x^2, y^2, xy} (normalised reference coordinates) times piecewise-linear hat
+ * functions on CG_NZC + 1 coarse z levels (fewer when the grid is shorter). The preconditioner
+ * is the additive two-level one z = M^-1 r + Phi Kc^+ Phi^T r (Nicolaides 1987 deflation,
+ * two-level additive Schwarz), Kc = Phi^T K Phi the Galerkin coarse stiffness at the start of the
+ * increment, built by secant probes: hats three levels apart share no element, so one probe per
+ * (component, polynomial, hat colour) = 54 force evaluations gives all of Kc. Kc is factorised
+ * LDL^T without pivoting; a pivot <= 1e-8 of the largest diagonal (the rigid rotation about z,
+ * free in these supports, or a non-positive direction) drops its mode. */
+#define CG_NZC 12
+#define CG_NP 6
+#define CG_MAXC (3 * CG_NP * (CG_NZC + 1))
+
+typedef struct {
+  int nzc, nc;         /* coarse z levels - 1, modes */
+  double *xs, *ys;     /* normalised node coordinates in [0, 1] per axis */
+  int *kz;             /* per fine z level: coarse interval */
+  double *tz;          /* and the position in it */
+  double *L;           /* nc x nc: unit lower factor (below the diagonal), D^-1 on it */
+  int on;
+} CgCoarse;
+
+static int mode_index(const CgCoarse *cc, int c, int p, int h) {
+  return (c * CG_NP + p) * (cc->nzc + 1) + h;
+}
+
+static void poly(double x, double y, double m[CG_NP]) {
+  m[0] = 1.0, m[1] = x, m[2] = y, m[3] = x * x, m[4] = y * y, m[5] = x * y;
+}
+
+/* out[mode] = sum over free nodes of phi_mode r */
+static void coarse_restrict(const CgCoarse *cc, const MechState *st, const double *r,
+                            double *out) {
+  const Grid *g = st->g;
+  const ptrdiff_t ns = st->ns;
+  const int nh = cc->nzc + 1;
+  memset(out, 0, (size_t)cc->nc * sizeof(double));
+  ptrdiff_t n = 0;
+  for (int k = 0; k <= g->nz; k++) {
+    const int h0 = cc->kz[k];
+    const double t = cc->tz[k], w0 = 1.0 - t;
+    for (int j = 0; j <= g->ny; j++)
+      for (int i = 0; i <= g->nx; i++, n++) {
+        double m[CG_NP];
+        poly(cc->xs[i], cc->ys[j], m);
+        for (int c = 0; c < 3; c++) {
+          if (st->bc[n] & (1u << c)) continue;
+          const double rv = r[c * ns + n];
+          double *o = out + c * CG_NP * nh + h0;
+          for (int q = 0; q < CG_NP; q++) {
+            o[q * nh] += w0 * m[q] * rv;
+            o[q * nh + 1] += t * m[q] * rv;
+          }
+        }
+      }
+  }
+}
+
+/* z += scale * Phi y (free components only) */
+static void coarse_prolong(const CgCoarse *cc, const MechState *st, const double *y,
+                           double scale, double *z) {
+  const Grid *g = st->g;
+  const ptrdiff_t ns = st->ns;
+  const int nh = cc->nzc + 1;
+  ptrdiff_t n = 0;
+  for (int k = 0; k <= g->nz; k++) {
+    const int h0 = cc->kz[k];
+    const double t = cc->tz[k], w0 = 1.0 - t;
+    for (int j = 0; j <= g->ny; j++)
+      for (int i = 0; i <= g->nx; i++, n++) {
+        double m[CG_NP];
+        poly(cc->xs[i], cc->ys[j], m);
+        for (int c = 0; c < 3; c++) {
+          if (st->bc[n] & (1u << c)) continue;
+          const double *yc = y + c * CG_NP * nh + h0;
+          double s = 0.0;
+          for (int q = 0; q < CG_NP; q++) s += m[q] * (w0 * yc[q * nh] + t * yc[q * nh + 1]);
+          z[c * ns + n] += scale * s;
+        }
+      }
+  }
+}
+
+static int coarse_init(CgCoarse *cc, const MechState *st) {
+  const Grid *g = st->g;
+  cc->nzc = g->nz < CG_NZC ? g->nz : CG_NZC;
+  cc->nc = 3 * CG_NP * (cc->nzc + 1);
+  cc->xs = ns_alloc_double(g->nx + 1 + g->ny + 1 + g->nz + 1);
+  cc->kz = malloc((size_t)(g->nz + 1) * sizeof(int));
+  cc->L = ns_alloc_double((ptrdiff_t)cc->nc * cc->nc);
+  if (!cc->xs || !cc->kz || !cc->L) return NS_ERR_MEMORY;
+  cc->ys = cc->xs + g->nx + 1, cc->tz = cc->ys + g->ny + 1;
+  const double lx = g->xn[g->nx] - g->xn[0], ly = g->yn[g->ny] - g->yn[0];
+  for (int i = 0; i <= g->nx; i++) cc->xs[i] = (g->xn[i] - g->xn[0]) / lx;
+  for (int j = 0; j <= g->ny; j++) cc->ys[j] = (g->yn[j] - g->yn[0]) / ly;
+  /* coarse levels on fine node layers (hats two levels apart then share no element) */
+  for (int h = 0; h < cc->nzc; h++) {
+    const int k0 = (int)((long)h * g->nz / cc->nzc), k1 = (int)((long)(h + 1) * g->nz / cc->nzc);
+    for (int k = k0; k <= k1; k++) {
+      cc->kz[k] = h;
+      cc->tz[k] = (g->zn[k] - g->zn[k0]) / (g->zn[k1] - g->zn[k0]);
+    }
+  }
+  return NS_OK;
+}
+
+static void coarse_free(CgCoarse *cc) {
+  ns_free(cc->xs), ns_free(cc->L), free(cc->kz);
+}
+
+/* Secant Galerkin stiffness at the current u (r0 = r(u)); u is restored bitwise. */
+static int coarse_build(CgCoarse *cc, MechState *st, double lam, const double *r0, double *usave,
+                        long *evals) {
+  const Grid *g = st->g;
+  const ptrdiff_t ns = st->ns, n3 = 3 * ns;
+  const int nc = cc->nc, nh = cc->nzc + 1;
+  const double Lm = fmax(fmax(g->xn[g->nx] - g->xn[0], g->yn[g->ny] - g->yn[0]),
+                         g->zn[g->nz] - g->zn[0]);
+  const double hp = 1e-6 * Lm;  /* probe: strain ~ 1e-6, well inside the linear range */
+  double r0c[CG_MAXC], col[CG_MAXC], e[CG_MAXC];
+  double *K = cc->L;
+  MechHexSums hs;
+  memset(K, 0, (size_t)nc * nc * sizeof(double));
+  coarse_restrict(cc, st, r0, r0c);
+  memcpy(usave, st->u, n3 * sizeof(double));
+  for (int c = 0; c < 3; c++)
+    for (int p = 0; p < CG_NP; p++)
+      for (int colour = 0; colour < 3; colour++) {
+        if (colour >= nh) continue;
+        memset(e, 0, sizeof e);
+        for (int h = colour; h < nh; h += 3) e[mode_index(cc, c, p, h)] = 1.0;
+        coarse_prolong(cc, st, e, hp, st->u);
+        int rc = mech_internal_residual(st, lam, 0, 0.0, &hs);
+        (*evals)++;
+        memcpy(st->u, usave, n3 * sizeof(double));
+        if (rc != NS_OK) return rc;
+        coarse_restrict(cc, st, st->r, col);
+        for (int i = 0; i < nc; i++) {
+          const int hi = i % nh;  /* the probed hat next to hat hi (|hi - hj| <= 1) */
+          int hj = -1;
+          for (int d = -1; d <= 1; d++)
+            if (hi + d >= 0 && hi + d < nh && (hi + d) % 3 == colour) hj = hi + d;
+          if (hj < 0) continue;
+          K[i * nc + mode_index(cc, c, p, hj)] = -(col[i] - r0c[i]) / hp;
+        }
+      }
+  /* symmetrise, then LDL^T in place (lower part: L, diagonal: 1/D or 0 for a dropped mode) */
+  double dmax = 0.0;
+  for (int i = 0; i < nc; i++) {
+    for (int j = 0; j < i; j++) K[i * nc + j] = 0.5 * (K[i * nc + j] + K[j * nc + i]);
+    dmax = fmax(dmax, K[i * nc + i]);
+  }
+  if (!(dmax > 0) || !isfinite(dmax)) return NS_OK;
+  /* plain LDL^T: store D in dd, L below the diagonal */
+  double dd[CG_MAXC];
+  for (int j = 0; j < nc; j++) {
+    double d = K[j * nc + j];
+    for (int k = 0; k < j; k++) d -= K[j * nc + k] * K[j * nc + k] * dd[k];
+    const int keep = d > 1e-8 * dmax;
+    dd[j] = keep ? d : 0.0;
+    for (int i = j + 1; i < nc; i++) {
+      double v = K[i * nc + j];
+      for (int k = 0; k < j; k++) v -= K[i * nc + k] * K[j * nc + k] * dd[k];
+      K[i * nc + j] = keep ? v / d : 0.0;
+    }
+  }
+  for (int j = 0; j < nc; j++) K[j * nc + j] = dd[j] > 0 ? 1.0 / dd[j] : 0.0;
+  cc->on = 1;
+  return NS_OK;
+}
+
+/* z = M^-1 r + Phi Kc^+ Phi^T r on the free components (0 on constrained ones) */
+static void precondition(const CgCoarse *cc, const MechState *st, const double *r, double *z) {
+  const ptrdiff_t ns = st->ns, nn = st->nnode;
+  for (int c = 0; c < 3; c++) {
+    const unsigned bit = 1u << c;
+    for (ptrdiff_t n = 0; n < nn; n++)
+      z[c * ns + n] = (st->bc[n] & bit) ? 0.0 : st->minv[n] * r[c * ns + n];
+  }
+  if (!cc->on) return;
+  const int nc = cc->nc;
+  const double *L = cc->L;
+  double y[CG_MAXC];
+  coarse_restrict(cc, st, r, y);
+  for (int i = 0; i < nc; i++)  /* L y' = y */
+    for (int k = 0; k < i; k++) y[i] -= L[i * nc + k] * y[k];
+  for (int i = 0; i < nc; i++) y[i] *= L[i * nc + i];  /* D^-1 (0: dropped) */
+  for (int i = nc - 1; i >= 0; i--)  /* L^T x = y */
+    for (int k = i + 1; k < nc; k++) y[i] -= L[k * nc + i] * y[k];
+  coarse_prolong(cc, st, y, 1.0, z);
+}
+
 int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *res_out) {
   const ptrdiff_t ns = st->ns, nn = st->nnode, n3 = 3 * ns;
   double *u = st->u, *d = st->v, *rg = st->rprev, *ro = st->cg_rold;
@@ -40,9 +235,18 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
   MechHexSums hs;
   long it = 0, evals = 0;
   double alpha_prev = 1.0, res = INFINITY, rz_old = 0.0, r0;
-  int fresh, since_restart = 0;
+  int fresh, since_restart = 0, want_coarse = st->p.qs_cg_coarse;
+  CgCoarse cc;
+  memset(&cc, 0, sizeof cc);
+  double *z = ns_alloc_double(n3), *usave = want_coarse ? ns_alloc_double(n3) : NULL;
+  if (want_coarse && coarse_init(&cc, st) != NS_OK) {
+    coarse_free(&cc);
+    want_coarse = 0;
+  }
+  int rc = NS_OK;
+  if (!z || (want_coarse && !usave)) goto fail;
   memset(d, 0, n3 * sizeof(double));
-  int rc = mech_internal_residual(st, lam, 0, 0.0, &hs);
+  rc = mech_internal_residual(st, lam, 0, 0.0, &hs);
   evals++;
   if (rc != NS_OK) goto fail;
   memcpy(rg, st->r, n3 * sizeof(double));
@@ -64,18 +268,14 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
       continue;
     }
     if (evals >= st->p.qs_max_iter) break;
-    /* Polak-Ribiere(+): beta = z.(r - r_old) / (z_old.r_old), z = M^-1 r */
-    double rz = 0.0, zro = 0.0;
-    for (int c = 0; c < 3; c++) {
-      const unsigned bit = 1u << c;
-      for (ptrdiff_t n = 0; n < nn; n++) {
-        if (st->bc[n] & bit) continue;
-        const ptrdiff_t i = c * ns + n;
-        const double z = st->minv[n] * rg[i];
-        rz += z * rg[i];
-        zro += z * ro[i];
-      }
+    if (want_coarse && !cc.on && fresh) {  /* the start needs work: build the coarse level */
+      want_coarse = 0;
+      rc = coarse_build(&cc, st, lam, rg, usave, &evals);
+      if (rc != NS_OK) goto fail;
     }
+    /* Polak-Ribiere(+): beta = z.(r - r_old) / (z_old.r_old), z = P r */
+    precondition(&cc, st, rg, z);
+    const double rz = dot_free(st, z, rg), zro = dot_free(st, z, ro);
     double beta = 0.0;
     if (rz_old > 0 && since_restart < restart) beta = fmax(0.0, (rz - zro) / rz_old);
     if (beta == 0.0) since_restart = 0;
@@ -85,24 +285,25 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
       const unsigned bit = 1u << c;
       for (ptrdiff_t n = 0; n < nn; n++) {
         const ptrdiff_t i = c * ns + n;
-        d[i] = (st->bc[n] & bit) ? 0.0 : st->minv[n] * rg[i] + beta * d[i];
+        d[i] = (st->bc[n] & bit) ? 0.0 : z[i] + beta * d[i];
         rd += (st->bc[n] & bit) ? 0.0 : d[i] * rg[i];
       }
     }
     if (!(rd > 0)) { /* not a descent direction: steepest descent */
-      for (int c = 0; c < 3; c++) {
-        const unsigned bit = 1u << c;
-        for (ptrdiff_t n = 0; n < nn; n++)
-          d[c * ns + n] = (st->bc[n] & bit) ? 0.0 : st->minv[n] * rg[c * ns + n];
-      }
+      memcpy(d, z, n3 * sizeof(double));
       rd = rz;
       since_restart = 1;
     }
     /* secant probe at u + s d: d.K d ~ -d.(r(u + s d) - r(u)) / s */
-    const double s = alpha_prev;
-    for (ptrdiff_t i = 0; i < n3; i++) u[i] += s * d[i];
-    rc = mech_internal_residual(st, lam, 0, 0.0, &hs);
-    evals++;
+    double s = alpha_prev;
+    for (int tries = 0;; tries++) {  /* a probe that inverts a cell: shorten it */
+      for (ptrdiff_t i = 0; i < n3; i++) u[i] += s * d[i];
+      rc = mech_internal_residual(st, lam, 0, 0.0, &hs);
+      evals++;
+      if (rc == NS_OK || tries == 8) break;
+      for (ptrdiff_t i = 0; i < n3; i++) u[i] -= s * d[i];
+      s *= 0.1;
+    }
     it++;
     if (rc != NS_OK) goto fail;
     const double dKd = -(dot_free(st, st->r, d) - rd) / s;
@@ -125,6 +326,7 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
       if (dKd <= 0) rz_old = 0.0;
     }
   }
+  ns_free(z), ns_free(usave), coarse_free(&cc);
   *iters = evals;
   *res_out = res;
   if (!(res <= st->p.qs_tol_force)) {
@@ -135,6 +337,7 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
   }
   return NS_OK;
 fail:
+  ns_free(z), ns_free(usave), coarse_free(&cc);
   *iters = evals;
   *res_out = INFINITY;
   snprintf(st->errmsg, sizeof st->errmsg, "mech: CG failed at t=%g s, load %g", t_s, lam);

@@ -171,6 +171,8 @@ static const NsKey KEYS[] = {
      1e-6, 1, NULL, "load", "largest load-factor step while no cell yields (path-independent)"},
     {"mechanics", "elastic_strain", NS_KEY_DOUBLE, OFF(mechanics.elastic_strain), "0.02", 1e-6,
      1, NULL, "", "largest displacement-gradient change of one elastic step"},
+    {"mechanics", "cg_coarse", NS_KEY_BOOL, OFF(mechanics.cg_coarse), "true", 0, 1, NULL, "",
+     "cg: add a coarse correction from smooth global displacement shapes to the preconditioner"},
     {"mechanics", "hourglass", NS_KEY_DOUBLE, OFF(mechanics.hourglass), "0.05", 0, 1, NULL, "",
      "Flanagan-Belytschko stiffness hourglass coefficient"},
     {"mechanics", "max_increment", NS_KEY_DOUBLE, OFF(mechanics.max_increment), "0.02", 1e-6, 1,

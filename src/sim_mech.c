@@ -75,6 +75,7 @@ int mechs_params(MechParams *p, const Scene *s, const Geometry *g, NsError *err)
   p->qs_solver = (MechQsSolver)s->mechanics.solver;
   p->qs_elastic_increment = s->mechanics.elastic_increment;
   p->qs_elastic_strain = s->mechanics.elastic_strain;
+  p->qs_cg_coarse = s->mechanics.cg_coarse;
   p->hourglass_coef = s->mechanics.hourglass;
   p->qs_max_increment = s->mechanics.max_increment;
   p->qs_tol_force = s->mechanics.tol_force;

@@ -53,7 +53,7 @@ static double col(RunResult *r, const char *name, int fibre) {
 static void test_default_bundle_fibre3_fires_alone(void **st) {
   (void)st;
   const char *sets[] = {"scene.t_end_ms=30", "stimulus.start_ms=20"};
-  RunResult r = run_scene("scenes/default.ini", sets, 2);
+  RunResult r = run_scene("scenes/bundle_electrical.ini", sets, 2);
   if (r.rc) fail_msg("%s", r.err.msg);
   assert_close(col(&r, "spikes", 3), 1, 0);
   assert_true(col(&r, "peak_V_mV", 3) > 20);
@@ -125,7 +125,7 @@ static void test_prescribed_strain_moves_rest(void **st) {
   (void)st;
   const char *sets[] = {"scene.t_end_ms=10", "stimulus.enabled=false",
                         "membrane.prescribed_strain=0.3"};
-  RunResult r = run_scene("scenes/default.ini", sets, 3);
+  RunResult r = run_scene("scenes/bundle_electrical.ini", sets, 3);
   if (r.rc) fail_msg("%s", r.err.msg);
   double d = (0.3 / 0.65) * (0.3 / 0.65), ENa = 50 * (1 - d), EK = -77 * (1 - d);
   /* Lowest zero with positive slope: scan up from -100 mV, then bisect. */
@@ -147,12 +147,12 @@ static void test_prescribed_strain_moves_rest(void **st) {
 static void test_explicit_step_above_limit_refused(void **st) {
   (void)st;
   const char *sets[] = {"scene.t_end_ms=1", "cable.method=explicit"};
-  RunResult r = run_scene("scenes/default.ini", sets, 2);
+  RunResult r = run_scene("scenes/bundle_electrical.ini", sets, 2);
   assert_int_equal(r.rc, NS_ERR_NUMERIC);
   assert_non_null(strstr(r.err.msg, "limit"));
   summary_free(&r.sum);
   const char *bad[] = {"stimulus.fibre=7"};
-  RunResult b = run_scene("scenes/default.ini", bad, 1);
+  RunResult b = run_scene("scenes/bundle_electrical.ini", bad, 1);
   assert_int_equal(b.rc, NS_ERR_INPUT);
   assert_non_null(strstr(b.err.msg, "fibre"));
 }

@@ -216,6 +216,8 @@ typedef struct {
                                      <= qs_max_increment restores fixed increments */
   double qs_elastic_strain;       /* largest displacement-gradient change of one elastic step,
                                      default 0.02 */
+  int qs_cg_coarse;               /* CG: 1 = two-level preconditioner, masses plus a global
+                                     polynomial coarse space (default), 0 = masses only */
   int mg_pre, mg_post;            /* smoothing sweeps per level before/after the coarse
                                      correction, defaults 8, 8 */
   int mg_coarse_iter;             /* sweeps on the coarsest level, default 400 */
@@ -278,6 +280,8 @@ typedef struct {
   /* load state */
   double time_s, lambda_n, lambda_prev, release_lambda;
   int released, have_prev_inc;
+  double strain_per_load; /* elastic steps: largest gradient change per unit load factor of the
+                             last elastic trial (0 = not known yet) */
   double damping_c;    /* last adaptive damping coefficient */
   /* energies */
   MechEnergies en;

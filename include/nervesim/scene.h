@@ -84,6 +84,7 @@ typedef struct {
     int release;     /* force|displacement */
     int solver;      /* relax|fas|cg, the MechQsSolver order */
     double elastic_increment, elastic_strain;
+    int cg_coarse;
     double hourglass, max_increment, tol_force, tol_energy, mass_safety, eig_tol;
     int max_iter;
     double dt_safety, dt_growth, dt_fixed_ns, mass_scale_dt_ns, bulk_viscosity_linear,
