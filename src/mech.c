@@ -256,6 +256,36 @@ static void affine_predictor(MechState *st, double dl) {
 
 /* keep_u: start from st->u as prepared by the caller (predictor) instead of extrapolating;
  * trial: converge and evaluate the state (st->sig, st->ep) but do not commit. */
+
+/* A converged increment: evaluate the state and commit it (a trial solve only evaluates). */
+static int finish_increment(MechState *st, double lam, double lam0, int trial, double t_s) {
+  MechHexSums hs;
+  int rc = mech_internal_residual(st, lam, MECH_K_STATE | MECH_K_ENERGY, 0.0, &hs);
+  if (rc != NS_OK) {
+    snprintf(st->errmsg, sizeof st->errmsg, "mech: inverted element at t=%g s", t_s);
+    return rc;
+  }
+  if (trial) return NS_OK;
+  st->lambda_prev = lam0;
+  st->have_prev_inc = 1;
+  commit(st, &hs, lam);
+  return NS_OK;
+}
+
+/* Back to the committed displacement, at rest, with the driven end at the increment's load. */
+static void restart_increment(MechState *st, double lam, double top) {
+  const ptrdiff_t ns = st->ns, nn = st->nnode;
+  for (int c = 0; c < 3; c++)
+    for (ptrdiff_t n = 0; n < nn; n++) {
+      ptrdiff_t i = c * ns + n;
+      st->u[i] = st->u_n[i];
+      st->v[i] = 0.0;
+      st->rprev[i] = 0.0;
+    }
+  for (ptrdiff_t b = 0; b < st->nbnd; b++)
+    if (st->bc[st->bnd[b]] & MECH_BC_DRIVEN) st->u[2 * ns + st->bnd[b]] = lam * top;
+}
+
 static int solve_increment(MechState *st, double lam, double t_s, long *iters, long *cycles,
                            int keep_u, int trial) {
   const ptrdiff_t ns = st->ns, nn = st->nnode;
@@ -292,57 +322,17 @@ static int solve_increment(MechState *st, double lam, double t_s, long *iters, l
     int rc = mech_cg_solve(st, lam, t_s, &evals, &res);
     *iters = evals;
     if (rc == NS_OK) {
-      MechHexSums hs;
       st->last_residual = res;
-      rc = mech_internal_residual(st, lam, MECH_K_STATE | MECH_K_ENERGY, 0.0, &hs);
-      if (rc != NS_OK) {
-        snprintf(st->errmsg, sizeof st->errmsg, "mech: inverted element at t=%g s", t_s);
-        return rc;
-      }
-      if (trial) return NS_OK;
-      st->lambda_prev = lam0;
-      st->have_prev_inc = 1;
-      commit(st, &hs, lam);
-      return NS_OK;
+      return finish_increment(st, lam, lam0, trial, t_s);
     }
-    /* CG failed: restart the increment from the committed state with plain relaxation */
-    for (int c = 0; c < 3; c++)
-      for (ptrdiff_t n = 0; n < nn; n++) {
-        ptrdiff_t i = c * ns + n;
-        st->u[i] = st->u_n[i];
-        st->v[i] = 0.0;
-        st->rprev[i] = 0.0;
-      }
-    for (ptrdiff_t b = 0; b < st->nbnd; b++)
-      if (st->bc[st->bnd[b]] & MECH_BC_DRIVEN) st->u[2 * ns + st->bnd[b]] = lam * top;
+    restart_increment(st, lam, top); /* CG failed: plain relaxation from the committed state */
   }
   if (st->p.qs_solver == MECH_QS_FAS) {
     long fine = 0;
     int rc = mech_mg_solve(st, lam, t_s, &fine, cycles);
     *iters = fine;
-    if (rc == NS_OK) {
-      MechHexSums hs;
-      rc = mech_internal_residual(st, lam, MECH_K_STATE | MECH_K_ENERGY, 0.0, &hs);
-      if (rc != NS_OK) {
-        snprintf(st->errmsg, sizeof st->errmsg, "mech: inverted element at t=%g s", t_s);
-        return rc;
-      }
-      if (trial) return NS_OK;
-      st->lambda_prev = lam0;
-      st->have_prev_inc = 1;
-      commit(st, &hs, lam);
-      return NS_OK;
-    }
-    /* FAS failed: restart the increment from the committed state with plain relaxation */
-    for (int c = 0; c < 3; c++)
-      for (ptrdiff_t n = 0; n < nn; n++) {
-        ptrdiff_t i = c * ns + n;
-        st->u[i] = st->u_n[i];
-        st->v[i] = 0.0;
-        st->rprev[i] = 0.0;
-      }
-    for (ptrdiff_t b = 0; b < st->nbnd; b++)
-      if (st->bc[st->bnd[b]] & MECH_BC_DRIVEN) st->u[2 * ns + st->bnd[b]] = lam * top;
+    if (rc == NS_OK) return finish_increment(st, lam, lam0, trial, t_s);
+    restart_increment(st, lam, top); /* FAS failed: plain relaxation from the committed state */
   }
   long it_fas = *iters;  /* sweeps spent by a failed CG or FAS attempt */
   double safety0 = st->p.qs_mass_safety;
