@@ -391,16 +391,7 @@ static int solve_increment(MechState *st, double lam, double t_s, long *iters, l
              st->p.qs_max_iter, t_s, lam, res);
     return NS_ERR_NUMERIC;
   }
-  int rc = mech_internal_residual(st, lam, MECH_K_STATE | MECH_K_ENERGY, 0.0, &hs);
-  if (rc != NS_OK) {
-    snprintf(st->errmsg, sizeof st->errmsg, "mech: inverted element at t=%g s", t_s);
-    return rc;
-  }
-  if (trial) return NS_OK;
-  st->lambda_prev = lam0;
-  st->have_prev_inc = 1;
-  commit(st, &hs, lam);
-  return NS_OK;
+  return finish_increment(st, lam, lam0, trial, t_s);
 }
 
 /* Fraction t in [0, 1] of the step from the committed stress sig_n to the (elastic trial)
