@@ -18,7 +18,7 @@ trap 'rm -rf "$tmp"' EXIT
 
 # name | scene file | extra arguments
 SCENES=(
-  "scene_default_electric|scenes/default.ini|--set scene.t_end_ms=140"
+  "scene_default_electric|scenes/bundle_electrical.ini|--set scene.t_end_ms=140"
   "scene_squid_axon|scenes/squid_axon.ini|"
 )
 
