@@ -12,11 +12,6 @@
 
 #include "test_mech_util.h"
 
-typedef struct {
-  Grid g;
-  MechState st;
-} Fix;
-
 /* 2 x 2 cylinders of radius R centred in the quadrants of the cross-section */
 static uint8_t *fibres(const Grid *g, double R) {
   uint8_t *reg = calloc((size_t)g->ncell, 1);

@@ -10,16 +10,6 @@
 
 #include "test_mech_util.h"
 
-typedef struct {
-  Grid g;
-  MechState st;
-} Fix;
-
-static void unmake(Fix *f) {
-  mech_destroy(&f->st);
-  grid_destroy(&f->g);
-}
-
 /* Elastic bar along z driven at z = L by a ramped end displacement. rollers = 1: lateral
  * faces on rollers (uniaxial strain, dilatational speed). */
 static void bar(Fix *f, int nxy, double w, int nz, double L, double nu, int rollers, double tr) {

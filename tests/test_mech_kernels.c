@@ -37,11 +37,6 @@ static void test_hardening_walk(void **state) {
   assert_true(fabs(lit.sy_Pa[0] - 0.65e9) < 1.0 && lit.ep[0] == 0.0);
 }
 
-typedef struct {
-  Grid g;
-  MechState st;
-} Fix;
-
 static void make(Fix *f, int nx, int ny, int nz, double q, MechFormulation form, int regions) {
   double x[64], y[64], z[64];
   tm_axis(x, nx, 2e-6, q);
@@ -60,11 +55,6 @@ static void make(Fix *f, int nx, int ny, int nz, double q, MechFormulation form,
   }
   assert_int_equal(mech_create(&f->st, &f->g, &p, reg), NS_OK);
   free(reg);
-}
-
-static void unmake(Fix *f) {
-  mech_destroy(&f->st);
-  grid_destroy(&f->g);
 }
 
 /* Pseudo-random smooth + rough field so that every mode (incl. hourglass) is present. */

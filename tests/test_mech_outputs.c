@@ -9,16 +9,6 @@
 
 #include "test_mech_util.h"
 
-typedef struct {
-  Grid g;
-  MechState st;
-} Fix;
-
-static void unmake(Fix *f) {
-  mech_destroy(&f->st);
-  grid_destroy(&f->g);
-}
-
 /* A uniform through-thickness eigenstrain eps* e_z (x) e_z on a free block (only the default
  * supports) gives ezz = eps*, no stress; then the solver sleeps until the eigenstrain changes. */
 static void test_eigenstrain_and_sleep(void **s) {

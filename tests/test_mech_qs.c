@@ -29,20 +29,10 @@ static double uniaxial_closed(const MechMatK *m, double E, double e, double *ep)
   return mech_hardening_sy(m, *ep);
 }
 
-typedef struct {
-  Grid g;
-  MechState st;
-} Fix;
-
 static void make_block(Fix *f, int nx, int ny, int nz, double Lx, double Ly, double Lz,
                        const MechParams *p, const uint8_t *reg) {
   assert_int_equal(grid_create_uniform(&f->g, nx, Lx, ny, Ly, nz, Lz), NS_OK);
   assert_int_equal(mech_create(&f->st, &f->g, p, reg), NS_OK);
-}
-
-static void unmake(Fix *f) {
-  mech_destroy(&f->st);
-  grid_destroy(&f->g);
 }
 
 /* Width of the block along axis a (0 = x, 1 = y) at mid-height, from node positions. */

@@ -9,6 +9,17 @@
 #include "nervesim/mech.h"
 
 /* Graded axis: n cells over [0, L] with geometric growth ratio q (q = 1 uniform). */
+/* The usual fixture: a grid and the solid on it. */
+typedef struct {
+  Grid g;
+  MechState st;
+} Fix;
+
+static inline void unmake(Fix *f) {
+  mech_destroy(&f->st);
+  grid_destroy(&f->g);
+}
+
 static inline void tm_axis(double *x, int n, double L, double q) {
   double s = 0, h = 1;
   for (int i = 0; i < n; i++, h *= q) s += h;
