@@ -195,7 +195,10 @@ static int do_chunk(const MechHexArgs *a, Chunk *w, int i0, int n, int j, int k,
       w->trde[ii] = tr;
     }
     double *sp[6] = {w->s[0], w->s[1], w->s[2], w->s[3], w->s[4], w->s[5]};
-    acc[7] += (double)mech_material_return_batch(n, a->mat, reg, epn, sp, w->dep, w->sy);
+    if (flags & MECH_K_ELASTIC)  /* a small perturbation about a committed plastic state */
+      for (int ii = 0; ii < n; ii++) w->dep[ii] = 0.0, w->sy[ii] = 0.0;
+    else
+      acc[7] += (double)mech_material_return_batch(n, a->mat, reg, epn, sp, w->dep, w->sy);
   } else {
     for (int ii = 0; ii < n; ii++) {  /* verification path: scalar exponential-map return */
       double F[9], Fn[9], Cn[9], f[9], be_n[6], be[6], tau[6], de[6] = {0}, dep;

@@ -65,7 +65,8 @@ int mech_create(MechState *st, const Grid *g, const MechParams *p, const uint8_t
   const ptrdiff_t n3 = 3 * st->ns, c6 = 6 * st->cs;
   double **node3[] = {&st->u, &st->v, &st->r, &st->rprev, &st->u_n, &st->u_nm1, &st->r_n,
                       &st->fext, &st->fext_n, &st->frel, &st->cg_rold};
-  double **cell6[] = {&st->sig, &st->sig_n, &st->eig, &st->eig_n, &st->be, &st->be_n};
+  double **cell6[] = {&st->sig, &st->sig_n, &st->eig, &st->eig_n, &st->be, &st->be_n,
+                      &st->deig_prev};
   double **cell1[] = {&st->ep, &st->ep_n, &st->q, &st->q_n, &st->rho_cell};
   int ok = 1;
   for (size_t i = 0; i < sizeof node3 / sizeof *node3; i++) ok &= !!(*node3[i] = ns_alloc_double(n3));
@@ -106,7 +107,7 @@ int mech_create(MechState *st, const Grid *g, const MechParams *p, const uint8_t
 void mech_destroy(MechState *st) {
   void *ptrs[] = {st->u, st->v, st->r, st->rprev, st->u_n, st->u_nm1, st->r_n, st->fext,
                   st->fext_n, st->frel, st->cg_rold, st->sig, st->sig_n, st->eig, st->eig_n, st->be, st->be_n,
-                  st->ep, st->ep_n, st->q, st->q_n, st->rho_cell, st->minv, st->mass, st->diag,
+                  st->deig_prev, st->ep, st->ep_n, st->q, st->q_n, st->rho_cell, st->minv, st->mass, st->diag,
                   st->bc, st->region, st->layer_sums, st->rpart, st->bnd};
   for (size_t i = 0; i < sizeof ptrs / sizeof *ptrs; i++) ns_free(ptrs[i]);
   mech_internal_history_free(&st->hist);
@@ -130,7 +131,7 @@ void mech_hex_args(const MechState *st, MechHexArgs *a, int flags) {
   a->mat = st->matk;
   a->hg_kappa = st->p.hourglass_coef;
   a->formulation = st->p.formulation;
-  a->flags = flags;
+  a->flags = flags | st->extra_flags;
   a->r = st->r;
   a->sig = st->sig, a->ep = st->ep, a->be = st->be, a->q = st->q;
   a->layer_sums = st->layer_sums;
@@ -175,7 +176,11 @@ static void commit(MechState *st, const MechHexSums *hs, double lam) {
   swap(&st->ep, &st->ep_n);
   swap(&st->q, &st->q_n);
   if (st->p.formulation == MECH_FORM_LOG) swap(&st->be, &st->be_n);
-  if (st->eig_used) memcpy(st->eig_n, st->eig, 6 * st->cs * sizeof(double));
+  if (st->eig_used) {
+    for (ptrdiff_t i = 0; i < 6 * st->cs; i++) st->deig_prev[i] = st->eig[i] - st->eig_n[i];
+    memcpy(st->eig_n, st->eig, 6 * st->cs * sizeof(double));
+  }
+  st->prev_eig_only = lam == st->lambda_n;
   for (ptrdiff_t b = 0; b < st->nbnd; b++) {
     ptrdiff_t n = st->bnd[b];
     for (int c = 0; c < 3; c++) {
@@ -254,6 +259,31 @@ static void affine_predictor(MechState *st, double dl) {
   }
 }
 
+/* A re-solve at a fixed load after a re-solve at the same load (piezo drive): the response is
+ * linear in the eigenstrain change to first order, so scale the last increment's displacement
+ * change by the projection of this eigenstrain change on the last one. During an action
+ * potential successive changes are nearly parallel (the fibre depolarises as a whole), and the
+ * solver starts close to the answer. The residual at the committed state is kept as the
+ * reference of the relative test, so the answer meets the same tolerance as without it. */
+static void eig_predictor(MechState *st, double lam) {
+  const ptrdiff_t n6 = 6 * st->cs, n3 = 3 * st->ns;
+  double num = 0.0, den = 0.0;
+  for (ptrdiff_t i = 0; i < n6; i++) {
+    num += (st->eig[i] - st->eig_n[i]) * st->deig_prev[i];
+    den += st->deig_prev[i] * st->deig_prev[i];
+  }
+  if (!(den > 0)) return;
+  MechHexSums hs;
+  if (mech_internal_residual(st, lam, 0, 0.0, &hs) != NS_OK) return;
+  double rr = 0.0;
+  for (ptrdiff_t n = 0; n < st->nnode; n++)
+    for (int c = 0; c < 3; c++)
+      if (!(st->bc[n] & (1u << c))) rr += st->r[c * st->ns + n] * st->r[c * st->ns + n];
+  st->cg_r0_hint = sqrt(rr);
+  const double a = num / den;
+  for (ptrdiff_t i = 0; i < n3; i++) st->u[i] = st->u_n[i] + a * (st->u_n[i] - st->u_nm1[i]);
+}
+
 /* keep_u: start from st->u as prepared by the caller (predictor) instead of extrapolating;
  * trial: converge and evaluate the state (st->sig, st->ep) but do not commit. */
 
@@ -308,6 +338,10 @@ static int solve_increment(MechState *st, double lam, double t_s, long *iters, l
       st->rprev[i] = 0.0;
     }
   if (affine && !keep_u) affine_predictor(st, lam - lam0);
+  st->cg_r0_hint = 0.0;
+  st->extra_flags = lam == lam0 && st->p.eig_elastic ? MECH_K_ELASTIC : 0;
+  if (!keep_u && lam == lam0 && st->prev_eig_only && st->eig_used)
+    eig_predictor(st, lam);
   for (ptrdiff_t b = 0; b < st->nbnd; b++) {
     ptrdiff_t n = st->bnd[b];
     for (int c = 0; c < 3; c++)
@@ -534,6 +568,7 @@ int mech_solve_static(MechState *st, double lam, double t_s, MechSolveInfo *info
       double lk = lam1 + (lam - lam1) * k / ninc, tk = t1 + (t_s - t1) * k / ninc;
       long its = 0, cyc = 0;
       rc = solve_increment(st, lk, tk, &its, &cyc, 0, 0);
+      st->extra_flags = 0;
       loc.iterations += its;
       loc.vcycles += cyc;
       if (its > loc.max_iter_increment) loc.max_iter_increment = its;

@@ -94,6 +94,10 @@ static const NsKey KEYS[] = {
      "fraction of Na channels with the coupled left shift (Boucher 2012); 0 = intact"},
     {"membrane", "LS_mV", NS_KEY_DOUBLE, OFF(membrane.LS_mV), "10", 0, 100, NULL, "mV",
      "left shift of the affected fraction [R: physics.md g6]"},
+    {"membrane", "trauma_strain", NS_KEY_DOUBLE, OFF(membrane.trauma_strain), "0.08", 0, 10, NULL,
+     "", "a patch's Na fraction AC is traumatised once its strain (the law's measure) reaches this, "
+     "and stays so; 0 = from the start. 0.08 = Bain & Meaney's 0.18 Lagrangian axial threshold "
+     "as the areal strain of an incompressible fibre [README decisions]"},
     {"membrane", "traumatised_fibres", NS_KEY_LIST, OFF(membrane.traumatised_fibres), "", 1, 256,
      NULL, "", "fibre numbers that carry AC; empty = every fibre"},
     {"membrane", "eps_max", NS_KEY_DOUBLE, OFF(membrane.eps_max), "0.65", 1e-6, 100, NULL, "",
@@ -231,6 +235,9 @@ static const NsKey KEYS[] = {
     {"coupling", "piezo_tol_mV", NS_KEY_DOUBLE, OFF(coupling.piezo_tol_mV), "2", 1e-6, 1e3,
      NULL, "mV", "re-solve the mechanics when some patch's V moved this much since the last "
      "piezo equilibrium"},
+    {"coupling", "piezo_plastic", NS_KEY_BOOL, OFF(coupling.piezo_plastic), "false", 0, 1, NULL,
+     "", "false: a piezo re-solve at a held load is elastic about the committed plastic state "
+     "(no return mapping; measured error in README decisions); true: full J2 return in it too"},
 
     {"numerics", "dt_us", NS_KEY_DOUBLE, OFF(numerics.dt_us), "10", 1e-6, 1e6, NULL, "us",
      "membrane (electrical) time step"},

@@ -12,6 +12,7 @@
 #include "nervesim/couple.h"
 #include "sim_electric.h"
 #include "sim_mech.h"
+#include "sim_probes.h"
 
 int sim_check(const Scene *s, const Geometry *g, NsError *err) {
   if (s->membrane.enabled) {
@@ -111,6 +112,7 @@ static int advance(Run *r, double t, double t1, NsTimers *tm, NsError *err) {
   if (!rc && solve && c->strain) {
     MembraneState *ms = elec_membrane(r->e);
     mechs_patch_strains(r->m, ms->eps, ms->eps_pl);
+    elec_update_trauma(r->e);
   }
   return rc;
 }
@@ -168,6 +170,7 @@ int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const 
     ns_timer_stop(o->timers, tout);
     if (r.e) elec_summary(r.e, s, sum);
     if (r.m) mechs_summary(r.m, sum);
+    if (probes_paper(s, g, r.e, r.m, out, sum)) rc = NS_ERR_IO;
     if (r.c.piezo && io_attr_f64(out, "/mechanics", "piezo_updates", (double)r.c.piezo_solves)) rc = NS_ERR_IO;
   }
   coupling_destroy(&r.c);

@@ -31,8 +31,10 @@ struct Elec {
   double dt, alpha_mV2, t_end;
   double *v, *src, *istim, *cap0; /* nf*ld */
   double *v_patch, *area_cm2;     /* per patch */
+  double *ac_target, trauma_strain; /* per patch: AC once traumatised; the strain that does it */
   int nprobe, *probe_fibre, *probe_node, nsamp, cap;
   double *samples, *v_prev;       /* [probe][NQ][cap] */
+  double *vprof;                  /* every slice potential at the probe times [fibre][k][cap] */
   MembraneSpikeDetector *spk;
   double *spike_times;            /* [probe][SPIKE_CAP] */
   CableCvProbe *cv;
@@ -40,6 +42,11 @@ struct Elec {
 };
 
 MembraneState *elec_membrane(Elec *e) { return &e->ms; }
+
+ElecProfile elec_profile(const Elec *e) {
+  ElecProfile p = {e->vprof, e->samples, e->nsamp, e->cap, e->nz};
+  return p;
+}
 double elec_dt_ms(const Elec *e) { return e->dt; }
 
 static int list_has(const NsList *l, int v) {
@@ -116,13 +123,21 @@ static int patch_parameters(Elec *e, const Scene *s, NsError *err) {
       e->ms.gK[i] = w * s->membrane.gK_mS_cm2 + (1 - w) * giK;
       e->ms.gL[i] = w * s->membrane.gL_mS_cm2 + (1 - w) * giL;
       e->ms.cm[i] = w * s->membrane.cm_uF_cm2 + (1 - w) * ci;
-      e->ms.ac[i] = traum ? s->membrane.AC : 0.0;
+      e->ac_target[i] = traum ? s->membrane.AC : 0.0;
+      e->ms.ac[i] = 0.0;
       e->ms.eps[i] = s->membrane.prescribed_strain;
       e->ms.eps_pl[i] = s->membrane.prescribed_plastic_strain;
       e->area_cm2[i] = p->area[i] * 1e4;
     }
   }
   return NS_OK;
+}
+
+void elec_update_trauma(Elec *e) {
+  const MembraneState *ms = &e->ms;
+  for (ptrdiff_t i = 0; i < e->g->patches.n; i++)
+    if (ms->ac[i] < e->ac_target[i] && fmax(ms->eps[i], ms->eps_pl[i]) >= e->trauma_strain)
+      ms->ac[i] = e->ac_target[i];
 }
 
 /* Area-weighted slice values: channel densities, gates, reversal potentials. */
@@ -202,7 +217,8 @@ static int setup_probes(Elec *e, const Scene *s) {
   e->spk = calloc((size_t)e->nprobe, sizeof *e->spk);
   e->spike_times = calloc((size_t)e->nprobe * SPIKE_CAP, sizeof(double));
   e->cv = calloc((size_t)nf, sizeof *e->cv);
-  if (!e->probe_fibre || !e->probe_node || !e->samples || !e->v_prev || !e->spk ||
+  e->vprof = ns_alloc_double((ptrdiff_t)nf * e->nz * e->cap);
+  if (!e->vprof || !e->probe_fibre || !e->probe_node || !e->samples || !e->v_prev || !e->spk ||
       !e->spike_times || !e->cv)
     return NS_ERR_MEMORY;
   int k = (int)(s->output.probe_z_fraction * e->nz);
@@ -256,8 +272,11 @@ int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
   if (rc) return ns_err(err, "membrane: out of memory for %td patches", np), rc;
   e->v_patch = ns_alloc_double(np);
   e->area_cm2 = ns_alloc_double(np);
-  if (!e->v_patch || !e->area_cm2) return NS_ERR_MEMORY;
+  e->ac_target = ns_alloc_double(np);
+  if (!e->v_patch || !e->area_cm2 || !e->ac_target) return NS_ERR_MEMORY;
+  e->trauma_strain = s->membrane.trauma_strain;
   if ((rc = patch_parameters(e, s, err))) return rc;
+  elec_update_trauma(e);
   double *cm_node = NULL, *area_node = NULL;
   rc = node_membrane(e, &cm_node, &area_node);
   if (!rc) rc = cable_from_geometry(&e->cable, s, g, cm_node, area_node, err);
@@ -295,9 +314,10 @@ void elec_destroy(Elec *e) {
   cable_destroy(&e->cable);
   if (e->have_stim) cable_stim_destroy(&e->stim);
   ns_free(e->v), ns_free(e->src), ns_free(e->istim), ns_free(e->cap0);
-  ns_free(e->v_patch), ns_free(e->area_cm2);
+  ns_free(e->v_patch), ns_free(e->area_cm2), ns_free(e->ac_target);
   free(e->probe_fibre), free(e->probe_node), free(e->samples), free(e->v_prev);
   free(e->spk), free(e->spike_times), free(e->cv);
+  ns_free(e->vprof);
   free(e);
 }
 
@@ -389,7 +409,12 @@ void elec_observe(Elec *e, double t, int record) {
     double val[NQ] = {t, V, sm.m, sm.h, sm.n, theta, sm.ENa, sm.EK};
     for (int j = 0; j < NQ; j++) q[(ptrdiff_t)j * e->cap] = val[j];
   }
-  if (record && e->nsamp < e->cap) e->nsamp++;
+  if (record && e->nsamp < e->cap) {
+    for (int f = 0; f < e->cable.nf; f++)
+      for (int k = 0; k < e->nz; k++)
+        e->vprof[((ptrdiff_t)f * e->nz + k) * e->cap + e->nsamp] = e->v[f * ld + k];
+    e->nsamp++;
+  }
 }
 
 int elec_write(const Elec *e, hid_t out) {
@@ -435,7 +460,7 @@ static int cmp_d(const void *a, const void *b) {
 
 /* Median of V over samples with t in [t0, t1): robust to an action potential that fills
  * less than half of the window. NaN when the window holds no sample. */
-static double window_median(const double *t, const double *v, int n, double t0, double t1) {
+double elec_window_median(const double *t, const double *v, int n, double t0, double t1) {
   double *buf = malloc((size_t)(n > 0 ? n : 1) * sizeof(double));
   int m = 0;
   for (int i = 0; buf && i < n; i++)
@@ -469,9 +494,9 @@ void elec_summary(const Elec *e, const Scene *s, NsSummary *sum) {
     c[1][f] = e->spk[i].count ? e->spike_times[(ptrdiff_t)i * SPIKE_CAP] : NAN;
     c[2][f] = e->nsamp ? v[imax] : NAN;
     c[3][f] = e->nsamp ? t[imax] : NAN;
-    c[4][f] = window_median(t, v, e->nsamp, 0, s->load.on_ms);
-    c[5][f] = window_median(t, v, e->nsamp, s->load.on_ms, s->load.off_ms);
-    c[6][f] = window_median(t, v, e->nsamp, s->load.off_ms, INFINITY);
+    c[4][f] = elec_window_median(t, v, e->nsamp, 0, s->load.on_ms);
+    c[5][f] = elec_window_median(t, v, e->nsamp, s->load.on_ms, s->load.off_ms);
+    c[6][f] = elec_window_median(t, v, e->nsamp, s->load.off_ms, INFINITY);
     c[8][f] = e->spk[i].count > 0;
   }
   /* Speed between the 25 % and 75 % points; NaN when the AP misses one of them or the two

@@ -29,6 +29,18 @@ void elec_summary(const Elec *e, const Scene *s, NsSummary *sum);
 /* The stable-step report: every limit, the step chosen, the expected cost. */
 void elec_describe(FILE *f, const Scene *s, const Geometry *g);
 MembraneState *elec_membrane(Elec *e);
+/* Every slice potential at the probe times: v[(f nz + k) cap + s] mV, time[s] ms (s < nsamp). */
+typedef struct {
+  const double *v, *time;
+  int nsamp, cap, nz;
+} ElecProfile;
+ElecProfile elec_profile(const Elec *e);
+/* Median of v over the samples with t in [t0, t1) (robust to an action potential filling less
+ * than half the window); NaN when the window holds no sample. */
+double elec_window_median(const double *t, const double *v, int n, double t0, double t1);
+/* After the patch strains changed: patches whose strain reached membrane.trauma_strain get
+ * their fibre's traumatised fraction AC (permanently: damage does not heal on unloading). */
+void elec_update_trauma(Elec *e);
 /* The patches' present potential (gathered from the cables), n = patches. */
 const double *elec_patch_voltage(Elec *e);
 double elec_dt_ms(const Elec *e);

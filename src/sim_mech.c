@@ -26,7 +26,8 @@ struct Mechs {
   int nprobe, *probe_fibre, nsamp, cap;
   ptrdiff_t *probe_patch;
   double *samples;               /* [probe][NMQ][cap] */
-  double *max_pe, *max_etot, *disp_load, *disp_after; /* per fibre */
+  double *prof, *wsl;            /* slice profiles [MP_N][fibre][k][cap]; slice area weights */
+  double *max_pe, *max_etot;     /* per fibre */
   long solves, sweeps;
 };
 
@@ -83,6 +84,7 @@ int mechs_params(MechParams *p, const Scene *s, const Geometry *g, NsError *err)
   p->qs_max_iter = s->mechanics.max_iter;
   p->qs_mass_safety = s->mechanics.mass_safety;
   p->eig_tol = s->mechanics.eig_tol;
+  p->eig_elastic = !s->coupling.piezo_plastic;
   p->dt_safety = s->mechanics.dt_safety;
   p->dt_growth = s->mechanics.dt_growth;
   p->dt_fixed_s = s->mechanics.dt_fixed_ns * 1e-9;
@@ -126,10 +128,13 @@ int mechs_create(Mechs **out, const Scene *s, const Geometry *g, NsError *err) {
   m->probe_patch = calloc((size_t)m->nprobe, sizeof(ptrdiff_t));
   m->samples = calloc((size_t)m->nprobe * NMQ * m->cap, sizeof(double));
   m->max_pe = calloc((size_t)nf, sizeof(double)), m->max_etot = calloc((size_t)nf, sizeof(double));
-  m->disp_load = calloc((size_t)nf, sizeof(double)), m->disp_after = calloc((size_t)nf, sizeof(double));
+  ptrdiff_t nsl = (ptrdiff_t)nf * g->grid.nz;
+  m->prof = ns_alloc_double(MP_N * nsl * m->cap), m->wsl = ns_alloc_double(nsl);
   if (!m->pcell || !m->pnormal || !m->eps_log || !m->areal || !m->ep || !m->probe_fibre ||
-      !m->probe_patch || !m->samples || !m->max_pe || !m->max_etot || !m->disp_load || !m->disp_after)
+      !m->probe_patch || !m->samples || !m->max_pe || !m->max_etot || !m->prof || !m->wsl)
     return NS_ERR_MEMORY;
+  for (ptrdiff_t i = 0; i < np; i++)
+    m->wsl[(ptrdiff_t)g->patches.fibre[i] * g->grid.nz + g->patches.k[i]] += g->patches.area[i];
   for (ptrdiff_t i = 0; i < np; i++) {
     m->pcell[i] = g->patches.cell[i];
     m->pnormal[3 * i] = g->patches.nx[i], m->pnormal[3 * i + 1] = g->patches.ny[i];
@@ -150,7 +155,8 @@ void mechs_destroy(Mechs *m) {
   free(m->pcell);
   ns_free(m->pnormal), ns_free(m->eps_log), ns_free(m->areal), ns_free(m->ep);
   free(m->probe_fibre), free(m->probe_patch), free(m->samples);
-  free(m->max_pe), free(m->max_etot), free(m->disp_load), free(m->disp_after);
+  free(m->max_pe), free(m->max_etot);
+  ns_free(m->prof), ns_free(m->wsl);
   free(m);
 }
 
@@ -203,31 +209,37 @@ static void cell_displacement(const MechState *st, ptrdiff_t c, double u[3]) {
   }
 }
 
+/* Per slice of every fibre: area-mean normal (radial) and axial displacement of the patch
+ * cells, largest total and plastic strain over the slice's patches. */
+static void record_profiles(Mechs *m) {
+  const Patches *p = &m->g->patches;
+  const int nz = m->g->grid.nz;
+  const ptrdiff_t nsl = (ptrdiff_t)m->g->bundle.nfibre * nz, cap = m->cap, s = m->nsamp;
+  double *q[MP_N];
+  for (int a = 0; a < MP_N; a++) q[a] = m->prof + a * nsl * cap;
+  for (ptrdiff_t sl = 0; sl < nsl; sl++)
+    for (int a = 0; a < MP_N; a++) q[a][sl * cap + s] = a < MP_ETOT ? 0.0 : -INFINITY;
+  for (ptrdiff_t i = 0; i < m->np; i++) {
+    const ptrdiff_t sl = (ptrdiff_t)p->fibre[i] * nz + p->k[i], o = sl * cap + s;
+    double u[3];
+    cell_displacement(&m->st, p->cell[i], u);
+    const double w = p->area[i] / m->wsl[sl];
+    q[MP_UR][o] += w * (u[0] * p->nx[i] + u[1] * p->ny[i]) * 1e9;
+    q[MP_UZ][o] += w * u[2] * 1e9;
+    q[MP_ETOT][o] = fmax(q[MP_ETOT][o], m->eps_log[3 * i]);
+    q[MP_PE][o] = fmax(q[MP_PE][o], m->ep[i]);
+  }
+}
+
 void mechs_observe(Mechs *m, double t, int record) {
-  int moved = m->changed;
   refresh_patches(m);
-  m->changed = 0;
-  if (moved) { /* the state changed: update the per-fibre extremes */
-    const Patches *p = &m->g->patches;
-    int after = t >= m->off_ms;
+  if (m->changed) /* the state changed: update the per-fibre extremes */
     for (ptrdiff_t i = 0; i < m->np; i++) {
-      int f = p->fibre[i];
-      double u[3];
-      cell_displacement(&m->st, p->cell[i], u);
-      double du = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+      int f = m->g->patches.fibre[i];
       if (m->ep[i] > m->max_pe[f]) m->max_pe[f] = m->ep[i];
       if (m->eps_log[3 * i] > m->max_etot[f]) m->max_etot[f] = m->eps_log[3 * i];
-      if (!after && t >= m->on_ms && du > m->disp_load[f]) m->disp_load[f] = du;
     }
-    if (after) /* after unloading: the residual displacement, refreshed at each change */
-      for (int f = 0; f < m->g->bundle.nfibre; f++) m->disp_after[f] = 0;
-    for (ptrdiff_t i = 0; after && i < m->np; i++) {
-      double u[3];
-      cell_displacement(&m->st, p->cell[i], u);
-      double du = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
-      if (du > m->disp_after[p->fibre[i]]) m->disp_after[p->fibre[i]] = du;
-    }
-  }
+  m->changed = 0;
   if (!record || m->nsamp >= m->cap) return;
   for (int i = 0; i < m->nprobe; i++) {
     ptrdiff_t q = m->probe_patch[i];
@@ -239,7 +251,15 @@ void mechs_observe(Mechs *m, double t, int record) {
     double *row = m->samples + (ptrdiff_t)i * NMQ * m->cap + m->nsamp;
     for (int j = 0; j < NMQ; j++) row[(ptrdiff_t)j * m->cap] = v[j];
   }
+  record_profiles(m);
   m->nsamp++;
+}
+
+MechsProfile mechs_profile(const Mechs *m) {
+  MechsProfile p = {{NULL}, m->samples, m->nsamp, m->cap, m->g->grid.nz};
+  const ptrdiff_t nsl = (ptrdiff_t)m->g->bundle.nfibre * m->g->grid.nz;
+  for (int a = 0; a < MP_N; a++) p.q[a] = m->prof + a * nsl * m->cap;
+  return p;
 }
 
 int mechs_patch_strains(Mechs *m, double *eps_total, double *eps_plastic) {
@@ -302,12 +322,10 @@ int mechs_snapshot(const Mechs *m, hid_t out, int index) {
 
 void mechs_summary(const Mechs *m, NsSummary *sum) {
   double *pe = summary_col(sum, "max_PE"), *et = summary_col(sum, "max_Etot");
-  double *dl = summary_col(sum, "disp_peak_load_nm"), *da = summary_col(sum, "disp_after_nm");
   double *fl = summary_col(sum, "failed");
   if (!fl) return;
   for (int f = 0; f < m->g->bundle.nfibre && f < sum->nrow; f++) {
     pe[f] = m->max_pe[f], et[f] = m->max_etot[f];
-    dl[f] = m->disp_load[f] * 1e9, da[f] = m->disp_after[f] * 1e9;
     fl[f] = m->max_etot[f] > 0.65; /* axotomy level (Smith 1999, physics.md f 15) */
   }
 }

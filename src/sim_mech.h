@@ -27,6 +27,13 @@ MechState *mechs_state(Mechs *m);
 /* Per-patch membrane strains for the coupling: areal (the law's measure) and plastic; copies
  * and returns 1 only when the solid moved since the last call. */
 int mechs_patch_strains(Mechs *m, double *eps_total, double *eps_plastic);
+/* Slice profiles at the probe times: q[MP_*][(f nz + k) cap + s]; time[s] ms (s < nsamp). */
+enum { MP_UR, MP_UZ, MP_ETOT, MP_PE, MP_N };
+typedef struct {
+  const double *q[MP_N], *time;
+  int nsamp, cap, nz;
+} MechsProfile;
+MechsProfile mechs_profile(const Mechs *m);
 void mechs_describe(FILE *f, const Scene *s, const Geometry *g);
 /* Scene -> module parameters. */
 int mechs_params(MechParams *p, const Scene *s, const Geometry *g, NsError *err);

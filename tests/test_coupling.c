@@ -69,6 +69,7 @@ static void test_piezo_volume_integral(void **st) {
 typedef struct {
   double *t, *V, *ux, *ENa;
   size_t n;
+  double z_maxuz, disp_load, pe_maxuz, max_pe, z_last; /* summary of fibre 1; last slice (um) */
 } Trace;
 
 static Trace run_trace(const char *extra) {
@@ -88,6 +89,11 @@ static Trace run_trace(const char *extra) {
   if (sim_run(&s, &g, h.file, &sum, &o, &e)) fail_msg("%s", e.msg);
   if (output_write_scene(h.file, &s) || io_commit(&h, &e)) fail_msg("write");
   Trace tr = {0};
+  tr.z_maxuz = summary_col(&sum, "z_maxuz_um")[0];
+  tr.disp_load = summary_col(&sum, "disp_peak_load_nm")[0];
+  tr.pe_maxuz = summary_col(&sum, "PE_maxuz")[0];
+  tr.max_pe = summary_col(&sum, "max_PE")[0];
+  tr.z_last = 0.5e6 * (g.grid.zn[g.grid.nz - 1] + g.grid.zn[g.grid.nz]);
   hid_t f = io_open_read(path, &e);
   size_t n;
   if (f < 0 || io_read_f64(f, "/probes/f1/time_ms", &tr.t, &tr.n) ||
@@ -143,6 +149,42 @@ static void test_stretch_shifts_channels_permanently(void **st) {
   assert_true(ena_load < 49);
   assert_true(ena_after < 50 - 0.1 && ena_after > ena_load); /* partly recovered, kept by PE */
   assert_close(b.ENa[b.n - 1], 50, 1e-12);
+  /* the paper's axial probe: the pulled end (z = L); Poisson contraction is radial inward; the
+   * plastic strain there is the fibre's largest (uniform stretch) */
+  printf("maxuz probe at z = %.4f um (last slice %.4f), ur during load %.3f nm, PE %.5f (max %.5f)\n",
+         a.z_maxuz, a.z_last, a.disp_load, a.pe_maxuz, a.max_pe);
+  assert_close(a.z_maxuz, a.z_last, 1e-9);
+  assert_true(a.disp_load < -1.0);
+  assert_true(a.pe_maxuz > 0.01 && a.pe_maxuz <= a.max_pe);
+  free_trace(&a), free_trace(&b);
+}
+
+/* A piezo re-solve at a held plastic load is elastic about the committed state by default
+ * (coupling.piezo_plastic = false). Against the full J2 re-solve (measured here: 2.1 % of the
+ * action potential's piezo swing in the displacement trace, 0.16 % in the plastic strain, the
+ * flow the piezo strain of ~1e-2 in the cut cell adds) the bounds are 5 % and 0.5 %: the same
+ * order as the 2 mV re-solve tolerance's own 1.9 % trace error. */
+static void test_piezo_resolve_elastic_about_plastic_state(void **st) {
+  (void)st;
+  const char *common = "[scene]\nt_end_ms = 5\n[load]\ntype = stretch\nstretch_percent = 30\n"
+                       "on_ms = 1\noff_ms = 10\n[stimulus]\nstart_ms = 2\n";
+  char buf[512];
+  snprintf(buf, sizeof buf, "%s[coupling]\npiezo_plastic = true\n", common);
+  Trace a = run_trace(common), b = run_trace(buf);
+  assert_int_equal(a.n, b.n);
+  size_t i0 = 0;
+  double swing = 0, diff = 0;
+  for (size_t i = 0; i < a.n; i++)
+    if (a.t[i] < 2.0) i0 = i;  /* last sample before the stimulus: the loaded baseline */
+  for (size_t i = i0; i < a.n; i++) {
+    swing = fmax(swing, fabs(b.ux[i] - b.ux[i0]));
+    diff = fmax(diff, fabs(a.ux[i] - b.ux[i]));
+  }
+  printf("piezo swing %.4f nm, elastic vs plastic re-solve: max |dux| %.2e nm (%.3f %%), "
+         "max_PE %.6f vs %.6f\n", swing, diff, 100 * diff / swing, a.max_pe, b.max_pe);
+  assert_true(swing > 0.05);
+  assert_true(diff < 0.05 * swing);
+  assert_rel(a.max_pe, b.max_pe, 5e-3);
   free_trace(&a), free_trace(&b);
 }
 
@@ -151,6 +193,7 @@ int main(void) {
       cmocka_unit_test(test_piezo_volume_integral),
       cmocka_unit_test(test_action_potential_moves_membrane),
       cmocka_unit_test(test_stretch_shifts_channels_permanently),
+      cmocka_unit_test(test_piezo_resolve_elastic_about_plastic_state),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -105,7 +105,8 @@ void mech_sym3_eig(const double a[6], double w[3], double V[9]);
 double mech_von_mises(const double s[6]);
 
 /* ---- element kernels (kernels/mech_hex8.c) --------------------------------------------- */
-enum { MECH_K_STATE = 1, MECH_K_ENERGY = 2, MECH_K_DT = 4 };
+/* MECH_K_ELASTIC: accept the elastic trial stress (no return mapping; Jaumann path only). */
+enum { MECH_K_STATE = 1, MECH_K_ENERGY = 2, MECH_K_DT = 4, MECH_K_ELASTIC = 8 };
 #define MECH_KSUM 8 /* doubles per z-layer in MechHexArgs.layer_sums */
 
 typedef struct {
@@ -209,6 +210,8 @@ typedef struct {
   int qs_max_iter;                /* per increment, default 200000 */
   double qs_mass_safety;          /* masses = safety * Gershgorin bound, default 1.1 */
   double eig_tol;                 /* re-solve when max|eig - eig_n| exceeds it, default 1e-6 */
+  int eig_elastic;                /* 1: a re-solve at a held load (eigenstrain only) is elastic
+                                     about the committed plastic state, default 0 */
   MechQsSolver qs_solver;         /* default MECH_QS_CG; MECH_QS_RELAX the damped relaxation,
                                      MECH_QS_FAS experimental (src/mech_mg.c) */
   double qs_elastic_increment;    /* largest load-factor step while no cell yields (default 1:
@@ -270,6 +273,8 @@ typedef struct {
   uint8_t *bc;         /* per node: bits 0..2 constrained x,y,z; MECH_BC_DRIVEN: z by the load */
   /* cell fields */
   double *sig, *sig_n, *ep, *ep_n, *eig, *eig_n, *be, *be_n, *q, *q_n, *rho_cell;
+  double *deig_prev;   /* eigenstrain change of the last committed increment (6 x cs) */
+  int prev_eig_only;   /* 1: that increment was at a fixed load (a piezo re-solve) */
   uint8_t *region;
   /* surface node list (all loads and supports live there) */
   ptrdiff_t nbnd, cap_bnd, *bnd;
@@ -291,6 +296,8 @@ typedef struct {
   long steps;
   MechHistory hist;
   struct MechMG *mg;   /* FAS hierarchy (src/mech_mg.c), built on first use */
+  double cg_r0_hint;    /* residual norm at the committed state before a predictor (0 = none) */
+  int extra_flags;      /* MECH_K_* added to every evaluation of the present increment */
   /* scratch */
   double *layer_sums, *rpart, *diag;
   char errmsg[256];

@@ -51,7 +51,7 @@ typedef struct {
     double temperature_C;
     double gNa_mS_cm2, gK_mS_cm2, gL_mS_cm2, cm_uF_cm2;
     double E_Na_mV, E_K_mV, E_L_mV;
-    double AC, LS_mV;
+    double AC, LS_mV, trauma_strain;
     NsList traumatised_fibres; /* fibre numbers (1-based); empty = every fibre */
     double eps_max, strain_exponent;
     int k_shift;
@@ -98,7 +98,7 @@ typedef struct {
     NsList region_E_GPa, region_nu; /* ECM, ICM, myelin; empty = E_GPa, nu everywhere */
   } material;
   struct {
-    int piezo, strain;
+    int piezo, strain, piezo_plastic;
     double piezo_nm_per_100mV, piezo_tol_mV;
   } coupling;
   struct {

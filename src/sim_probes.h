@@ -1,0 +1,14 @@
+/* Private to the driver: the paper's probe slices and their summary columns (sim_probes.c). */
+#pragma once
+
+#include "nervesim/geometry.h"
+#include "nervesim/io.h"
+#include "nervesim/output.h"
+#include "sim_electric.h"
+#include "sim_mech.h"
+
+/* After the run: choose each fibre's maxur / maxuz / maxV slices, add their summary columns and
+ * write /profiles/f<N>/{V_mV, ur_nm, uz_nm, Etot, PE} (slice x sample) and /profiles/time_ms.
+ * e or m may be NULL (that module is off). Returns 0 or -1 (I/O or memory). */
+int probes_paper(const Scene *s, const Geometry *g, const Elec *e, const Mechs *m, hid_t out,
+                 NsSummary *sum);
