@@ -47,6 +47,7 @@ int cli_exit_code(int status) {
   case NS_ERR_IO: return NS_EXIT_IO;
   case NS_ERR_NUMERIC: return NS_EXIT_NUMERIC;
   case NS_ERR_MEMORY: return NS_EXIT_MEMORY;
+  case NS_INTERRUPTED: return 128 + 2; /* as SIGINT; cmd_run reports the actual signal */
   default: return NS_EXIT_IO;
   }
 }

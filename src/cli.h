@@ -21,7 +21,7 @@ int cli_take_set(SceneArgs *a, int argc, char **argv, int *i);
 int cli_load_scene(const SceneArgs *a, Scene *s);
 int cli_exit_code(int status);
 
-int cmd_run(int argc, char **argv);
+int cmd_run(int argc, char **argv, const char *self);
 int cmd_info(int argc, char **argv);
 int cmd_report(int argc, char **argv);
 int cmd_sweep(int argc, char **argv, const char *self);

@@ -1,12 +1,15 @@
 /* `nervesim run` and `nervesim info`. */
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 #ifdef _OPENMP
 #include <omp.h>
 #endif
 
 #include "cli.h"
+#include "nervesim/checkpoint.h"
 #include "nervesim/common.h"
 #include "nervesim/geometry.h"
 #include "nervesim/io.h"
@@ -16,13 +19,21 @@
 
 static void run_help(FILE *f) {
   fprintf(f, "usage: nervesim run SCENE.ini [--set section.key=value]... [-o OUT.h5]\n"
-             "                    [--threads N] [--quiet] [--profile] [--force]\n\n"
+             "                    [--threads N] [--quiet] [--profile] [--force]\n"
+             "                    [--checkpoint-every-ms T]\n"
+             "       nervesim run [SCENE.ini [--set ...]...] --resume CKPT.h5 [-o OUT.h5] [...]\n\n"
              "  --set s.k=v   override any scene key (repeatable)\n"
              "  -o OUT.h5     output file (default: <scene.name>.h5); written as OUT.h5.tmp and\n"
              "                renamed when complete; an existing file is kept unless --force\n"
              "  --threads N   OpenMP threads (default: OMP_NUM_THREADS or all cores)\n"
              "  --quiet       no scene echo, no progress line\n"
-             "  --profile     per-module time table at the end\n");
+             "  --profile     per-module time table at the end\n"
+             "  --checkpoint-every-ms T  save the whole state to OUT.ckpt.h5 at every multiple of\n"
+             "                T ms of simulated time; SIGINT/SIGTERM save it too and stop. The\n"
+             "                checkpoint is removed when the run completes\n"
+             "  --resume CKPT.h5  continue from a checkpoint (same output, bit for bit); SCENE.ini\n"
+             "                and --set must give its scene, without SCENE.ini its own scene runs;\n"
+             "                -o defaults to the output it was made for\n");
 }
 
 static int parse_threads(const char *v, int *out) {
@@ -33,6 +44,17 @@ static int parse_threads(const char *v, int *out) {
     return -1;
   }
   *out = (int)n;
+  return 0;
+}
+
+static int parse_ms(const char *v, double *out) {
+  char *end;
+  double x = strtod(v, &end);
+  if (*end || !(x > 0) || !isfinite(x)) {
+    fprintf(stderr, "nervesim: --checkpoint-every-ms '%s': expected a time > 0 (ms)\n", v);
+    return -1;
+  }
+  *out = x;
   return 0;
 }
 
@@ -52,76 +74,168 @@ static int max_threads(void) {
 #endif
 }
 
-int cmd_run(int argc, char **argv) {
-  SceneArgs a = {0};
-  const char *out = NULL;
-  int quiet = 0, profile = 0, force = 0, threads = 0;
+typedef struct {
+  SceneArgs a;
+  const char *out, *resume;
+  int quiet, profile, force, threads;
+  double every_ms;
+} RunArgs;
+
+/* 0 to go on, else the exit code (help: -1 for exit 0). */
+static int parse_run(int argc, char **argv, RunArgs *c) {
   for (int i = 1; i < argc; i++) {
-    int r = cli_take_set(&a, argc, argv, &i);
+    int r = cli_take_set(&c->a, argc, argv, &i);
     if (r < 0) return NS_EXIT_USAGE;
     if (r) continue;
-    if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) return run_help(stdout), 0;
-    else if (!strcmp(argv[i], "-o") && i + 1 < argc) out = argv[++i];
+    if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) return run_help(stdout), -1;
+    else if (!strcmp(argv[i], "-o") && i + 1 < argc) c->out = argv[++i];
     else if (!strcmp(argv[i], "--threads") && i + 1 < argc) {
-      if (parse_threads(argv[++i], &threads)) return NS_EXIT_USAGE;
-    } else if (!strcmp(argv[i], "--quiet")) quiet = 1;
-    else if (!strcmp(argv[i], "--profile")) profile = 1;
-    else if (!strcmp(argv[i], "--force")) force = 1;
-    else if (argv[i][0] != '-' && !a.scene_path) a.scene_path = argv[i];
+      if (parse_threads(argv[++i], &c->threads)) return NS_EXIT_USAGE;
+    } else if (!strcmp(argv[i], "--checkpoint-every-ms") && i + 1 < argc) {
+      if (parse_ms(argv[++i], &c->every_ms)) return NS_EXIT_USAGE;
+    } else if (!strcmp(argv[i], "--resume") && i + 1 < argc) c->resume = argv[++i];
+    else if (!strcmp(argv[i], "--quiet")) c->quiet = 1;
+    else if (!strcmp(argv[i], "--profile")) c->profile = 1;
+    else if (!strcmp(argv[i], "--force")) c->force = 1;
+    else if (argv[i][0] != '-' && !c->a.scene_path) c->a.scene_path = argv[i];
     else {
       fprintf(stderr, "nervesim run: unexpected argument '%s'\n", argv[i]);
       run_help(stderr);
       return NS_EXIT_USAGE;
     }
   }
-  if (!a.scene_path) {
-    run_help(stderr);
-    return NS_EXIT_USAGE;
+  if (!c->a.scene_path && !c->resume) return run_help(stderr), NS_EXIT_USAGE;
+  return 0;
+}
+
+/* The scene of a resume: SCENE.ini + --set, or the checkpoint's own + --set; either way it
+ * must be the checkpoint's scene. Prints the error and returns an exit code. */
+static int resume_scene(const RunArgs *c, hid_t ck, Scene *s) {
+  NsError err = {{0}};
+  if (c->a.scene_path) {
+    int rc = cli_load_scene(&c->a, s);
+    if (rc) return rc;
+  } else {
+    if (ckpt_read_scene(ck, c->resume, s, &err)) goto bad;
+    for (int i = 0; i < c->a.nsets; i++)
+      if (scene_set(s, c->a.sets[i], &err)) goto bad;
+    if (scene_validate(s, &err)) goto bad;
   }
+  if (!ckpt_check_scene(ck, c->resume, s, &err)) return 0;
+bad:
+  fprintf(stderr, "nervesim: %s\n", err.msg);
+  return NS_EXIT_INPUT;
+}
+
+/* A checkpoint beside the output belongs to an unfinished run: never replaced silently. */
+static int check_old_checkpoint(const RunArgs *c, const char *ckpt) {
+  if (c->force || access(ckpt, F_OK) || (c->resume && ckpt_same_file(ckpt, c->resume))) return 0;
+  fprintf(stderr, "nervesim: %s: a checkpoint of an unfinished run exists; continue it with "
+          "--resume %s, or use --force to start over (it will be replaced)\n", ckpt, ckpt);
+  return NS_EXIT_IO;
+}
+
+/* Shell-quoted when it holds anything but safe characters, so the printed command runs. */
+static void put_arg(FILE *f, const char *a) {
+  if (*a && strspn(a, "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_./+=:,@%-") == strlen(a)) {
+    fprintf(f, " %s", a);
+    return;
+  }
+  fputs(" '", f);
+  for (; *a; a++)
+    if (*a == '\'') fputs("'\\''", f);
+    else fputc(*a, f);
+  fputc('\'', f);
+}
+
+static int report_stop(const RunArgs *c, const char *self, const char *out, const SimResult *res,
+                       const char *ckpt) {
+  fprintf(stderr, "%snervesim: stopped by %s at t = %.6g ms (step %ld of %ld); the state is "
+          "saved in %s and no output was written\nnervesim: resume with:", c->quiet ? "" : "\n",
+          ckpt_signal_name(res->stop_signal), res->t_ms, res->step, res->steps, ckpt);
+  put_arg(stderr, self);
+  fputs(" run --resume", stderr);
+  put_arg(stderr, ckpt);
+  fputs(" -o", stderr);
+  put_arg(stderr, out);
+  if (c->every_ms > 0) fprintf(stderr, " --checkpoint-every-ms %.17g", c->every_ms);
+  if (c->threads) fprintf(stderr, " --threads %d", c->threads);
+  fputc('\n', stderr);
+  return 128 + res->stop_signal;
+}
+
+int cmd_run(int argc, char **argv, const char *self) {
+  RunArgs c;
+  memset(&c, 0, sizeof c);
+  ckpt_signals_install(1); /* early: a stop during setup is honoured after the first step */
+  int rc = parse_run(argc, argv, &c);
+  if (rc) return rc < 0 ? 0 : rc;
   double t0 = ns_wtime();
   Scene s;
-  int rc = cli_load_scene(&a, &s);
-  if (rc) return rc;
-  set_threads(threads);
-  char default_out[NS_STR_MAX + 8];
-  if (!out) {
-    snprintf(default_out, sizeof default_out, "%s.h5", s.scene.name);
-    out = default_out;
+  NsError err = {{0}};
+  hid_t ck = H5I_INVALID_HID;
+  char ck_out[4096] = "", ckpt[4200];
+  if (c.resume) {
+    if ((ck = ckpt_open_read(c.resume, &err)) < 0) {
+      fprintf(stderr, "nervesim: %s\n", err.msg);
+      return NS_EXIT_INPUT;
+    }
+    long step;
+    double t_ck;
+    ckpt_read_info(ck, ck_out, sizeof ck_out, &step, &t_ck);
+    if ((rc = resume_scene(&c, ck, &s))) goto done;
+    if (!c.out && ck_out[0]) c.out = ck_out;
+    if (!c.quiet) printf("# resuming from %s (t = %.6g ms, step %ld)\n", c.resume, t_ck, step);
+  } else if ((rc = cli_load_scene(&c.a, &s))) {
+    return rc;
   }
-  if (!quiet) {
+  set_threads(c.threads);
+  char default_out[NS_STR_MAX + 8];
+  if (!c.out) {
+    snprintf(default_out, sizeof default_out, "%s.h5", s.scene.name);
+    c.out = default_out;
+  }
+  ckpt_path_for(c.out, ckpt, sizeof ckpt);
+  if ((rc = check_old_checkpoint(&c, ckpt))) goto done;
+  if (!c.quiet) {
     printf("# nervesim %s, %d thread(s), output %s\n# resolved scene:\n", NS_VERSION,
-           max_threads(), out);
+           max_threads(), c.out);
     scene_print(stdout, &s);
     printf("\n");
     fflush(stdout);
   }
-  NsError err = {{0}};
   NsTimers timers = {0};
   Geometry g;
   int tg = ns_timer_id(&timers, "geometry");
   ns_timer_start(&timers, tg);
   if ((rc = geometry_create(&g, &s, &err))) {
     fprintf(stderr, "nervesim: %s\n", err.msg);
-    return cli_exit_code(rc);
+    rc = cli_exit_code(rc);
+    goto done;
   }
   ns_timer_stop(&timers, tg);
   if ((rc = sim_check(&s, &g, &err))) {
     fprintf(stderr, "nervesim: %s\n", err.msg);
     geometry_destroy(&g);
-    return cli_exit_code(rc);
+    rc = cli_exit_code(rc);
+    goto done;
   }
-  if (!quiet) sim_describe(stdout, &s, &g);
+  if (!c.quiet) sim_describe(stdout, &s, &g);
   NsH5 h;
-  if (io_create(&h, out, force, &err)) {
+  if (io_create(&h, c.out, c.force, &err)) {
     fprintf(stderr, "nervesim: %s\n", err.msg);
     geometry_destroy(&g);
-    return NS_EXIT_IO;
+    rc = NS_EXIT_IO;
+    goto done;
   }
   NsSummary sum;
   summary_init(&sum, g.bundle.nfibre);
   output_geometry_summary(&sum, &g);
-  SimOptions so = {.quiet = quiet, .timers = &timers};
-  rc = sim_run(&s, &g, h.file, &sum, &so, &err);
+  SimOptions so = {.quiet = c.quiet, .timers = &timers, .ckpt_path = ckpt,
+                   .ckpt_every_ms = c.every_ms, .out_path = c.out, .resume = ck,
+                   .resume_path = c.resume};
+  SimResult res;
+  rc = sim_run(&s, &g, h.file, &sum, &so, &res, &err);
   int to = ns_timer_id(&timers, "output");
   ns_timer_start(&timers, to);
   if (!rc && (output_write_scene(h.file, &s) || output_write_geometry(h.file, &g) ||
@@ -129,19 +243,28 @@ int cmd_run(int argc, char **argv) {
     snprintf(err.msg, sizeof err.msg, "%.900s: writing the output failed (disk full?)", h.tmp);
     rc = NS_ERR_IO;
   }
-  if (!rc && s.output.xdmf && output_write_xdmf(out, h.file, &g, &err)) rc = NS_ERR_IO;
+  if (!rc && s.output.xdmf && output_write_xdmf(c.out, h.file, &g, &err)) rc = NS_ERR_IO;
   if (!rc && io_commit(&h, &err)) rc = NS_ERR_IO;
   if (rc) io_abort(&h);
   ns_timer_stop(&timers, to);
   summary_free(&sum);
   geometry_destroy(&g);
-  if (rc) {
+  if (rc == NS_INTERRUPTED) {
+    rc = report_stop(&c, self, c.out, &res, ckpt);
+  } else if (rc) {
     fprintf(stderr, "nervesim: %s\n", err.msg);
-    return cli_exit_code(rc);
+    if (res.ckpt) /* a fault: the last good state stays where it is */
+      fprintf(stderr, "nervesim: the last good checkpoint (t = %.6g ms) is kept in %s\n",
+              res.ckpt_t_ms, res.ckpt);
+    rc = cli_exit_code(rc);
+  } else {
+    unlink(ckpt); /* the run it belonged to is complete */
+    if (!c.quiet) printf("wrote %s\n", c.out);
+    if (c.profile) ns_timers_print(stdout, &timers, ns_wtime() - t0);
   }
-  if (!quiet) printf("wrote %s\n", out);
-  if (profile) ns_timers_print(stdout, &timers, ns_wtime() - t0);
-  return 0;
+done:
+  if (ck >= 0) H5Fclose(ck);
+  return rc;
 }
 
 /* ---- info ----------------------------------------------------------------------------- */

@@ -2,6 +2,8 @@
 #include "nervesim/io.h"
 
 #include <errno.h>
+#include <fcntl.h>
+#include <libgen.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -32,6 +34,18 @@ int io_create(NsH5 *h, const char *path, int force, NsError *err) {
   return 0;
 }
 
+/* Data on disk before the rename, and the rename itself after: a crash leaves the old file or
+ * the new one, never a renamed file with missing blocks. */
+static int sync_path(const char *path, int dir) {
+  char buf[4160];
+  snprintf(buf, sizeof buf, "%s", path);
+  int fd = open(dir ? dirname(buf) : buf, O_RDONLY);
+  if (fd < 0) return -1;
+  int rc = fsync(fd);
+  close(fd);
+  return rc;
+}
+
 int io_commit(NsH5 *h, NsError *err) {
   if (H5Fflush(h->file, H5F_SCOPE_GLOBAL) < 0 || H5Fclose(h->file) < 0) {
     h->file = H5I_INVALID_HID;
@@ -40,11 +54,17 @@ int io_commit(NsH5 *h, NsError *err) {
     return -1;
   }
   h->file = H5I_INVALID_HID;
+  if (sync_path(h->tmp, 0)) {
+    ns_err(err, "%s: fsync failed (%s); the partial file was removed", h->tmp, strerror(errno));
+    unlink(h->tmp);
+    return -1;
+  }
   if (rename(h->tmp, h->path)) {
     ns_err(err, "%s: cannot rename to %s: %s", h->tmp, h->path, strerror(errno));
     unlink(h->tmp);
     return -1;
   }
+  sync_path(h->path, 1); /* best effort: some file systems refuse fsync on a directory */
   return 0;
 }
 

@@ -39,9 +39,11 @@ typedef struct {
   Elec *e;
   Mechs *m;
   hid_t out;
-  int nsnap;
   Coupling c;
   const Geometry *g;
+  /* loop counters: steps done, next probe / snapshot / checkpoint multiple, snapshots written */
+  long n, next_probe, next_snap, next_ckpt;
+  int nsnap;
 } Run;
 
 static int coupling_create(Run *r, const Scene *s, const Geometry *g) {
@@ -115,49 +117,147 @@ static int advance(Run *r, double t, double t1, NsTimers *tm, NsError *err) {
   return rc;
 }
 
+/* Everything a resume needs besides the modules' own tables: the loop counters and the
+ * coupling's piezo reference (vrest is rebuilt identically, saved as a check). */
+static int run_state_io(Run *r, CkptIO *io) {
+  Coupling *c = &r->c;
+  size_t np = (size_t)r->g->patches.n;
+  const CkptField t[] = {
+      CKPT_VAL("n", &r->n), CKPT_VAL("next_probe", &r->next_probe),
+      CKPT_VAL("next_snap", &r->next_snap), CKPT_VAL("nsnap", &r->nsnap),
+      CKPT_ARR("vrest", c->vrest, np), CKPT_ARR("vref", c->vref, np),
+      CKPT_VAL("piezo_solves", &c->piezo_solves),
+  };
+  int rc = ckpt_table(io, "/state/loop", t, sizeof t / sizeof *t);
+  if (!rc && r->e) rc = elec_state_io(r->e, io);
+  if (!rc && r->m) rc = mechs_state_io(r->m, io);
+  return rc;
+}
+
+/* The checkpoint file: written whole under a temporary name and renamed (io_commit), so the
+ * previous checkpoint stays intact until the new one is complete. */
+static int run_save(Run *r, const Scene *s, const SimOptions *o, double t_ms, NsError *err) {
+  NsH5 h;
+  if (io_create(&h, o->ckpt_path, 1, err)) return NS_ERR_IO;
+  CkptIO io = {.file = h.file, .write = 1, .path = h.tmp, .err = err};
+  int rc = output_write_scene(h.file, s) || io_group(h.file, "/checkpoint") ||
+           io_attr_str(h.file, "/checkpoint", "format", CKPT_FORMAT) ||
+           io_attr_str(h.file, "/checkpoint", "output", o->out_path) ||
+           io_attr_f64(h.file, "/checkpoint", "step", (double)r->n) ||
+           io_attr_f64(h.file, "/checkpoint", "time_ms", t_ms);
+  if (rc) ns_err(err, "%s: writing the checkpoint failed (disk full?)", h.tmp);
+  rc = rc ? NS_ERR_IO : run_state_io(r, &io);
+  /* the snapshots written so far live in the output's temporary file: keep a copy */
+  if (!rc && io_exists(r->out, "/fields") &&
+      H5Ocopy(r->out, "/fields", h.file, "/fields", H5P_DEFAULT, H5P_DEFAULT) < 0) {
+    ns_err(err, "%s: copying the field snapshots failed (disk full?)", h.tmp);
+    rc = NS_ERR_IO;
+  }
+  if (!rc) rc = ckpt_finish(&io);
+  if (!rc && io_commit(&h, err)) rc = NS_ERR_IO;
+  if (rc) io_abort(&h);
+  return rc;
+}
+
+static int run_restore(Run *r, const SimOptions *o, NsError *err) {
+  CkptIO io = {.file = o->resume, .write = 0, .path = o->resume_path, .err = err};
+  int rc = run_state_io(r, &io);
+  if (!rc) rc = ckpt_finish(&io);
+  if (!rc && io_exists(o->resume, "/fields") &&
+      H5Ocopy(o->resume, "/fields", r->out, "/fields", H5P_DEFAULT, H5P_DEFAULT) < 0) {
+    ns_err(err, "%s: copying its field snapshots into the output failed", o->resume_path);
+    rc = NS_ERR_IO;
+  }
+  return rc && rc != NS_ERR_IO ? NS_ERR_INPUT : rc;
+}
+
+/* After each step: a checkpoint when one is due or a stop was asked for. A periodic checkpoint
+ * that cannot be written is a warning (the run itself is fine); a faulty state (non-finite
+ * field) is an error and leaves the last good checkpoint in place. */
+static int checkpoint_point(Run *r, const Scene *s, const SimOptions *o, double t1, double dt,
+                            SimResult *res, NsError *err) {
+  int sig = ckpt_stop_signal(r->n);
+  double every = o->ckpt_every_ms;
+  int due = every > 0 && t1 >= r->next_ckpt * every - 1e-9 * dt;
+  if (due) r->next_ckpt = (long)floor(t1 / every + 1e-9) + 1;
+  if (!due && !sig) return NS_OK;
+  res->t_ms = t1, res->step = r->n;
+  int rc = o->ckpt_path ? run_save(r, s, o, t1, err) : NS_OK;
+  if (!rc && o->ckpt_path) res->ckpt = o->ckpt_path, res->ckpt_t_ms = t1;
+  if (sig) {
+    res->stop_signal = sig;
+    if (rc) {
+      char m[NS_ERR_MAX];
+      snprintf(m, sizeof m, "%s", err->msg);
+      ns_err(err, "stopped by %s at t = %.6g ms, but the checkpoint was not saved: %s",
+             ckpt_signal_name(sig), t1, m);
+    }
+    return rc ? rc : NS_INTERRUPTED;
+  }
+  if (rc == NS_ERR_IO) {
+    fprintf(stderr, "nervesim: warning: no checkpoint at t = %.6g ms: %s\n", t1, err->msg);
+    return NS_OK;
+  }
+  return rc;
+}
+
 int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const SimOptions *o,
-            NsError *err) {
+            SimResult *res, NsError *err) {
+  memset(res, 0, sizeof *res);
   if (!s->membrane.enabled && !s->mechanics.enabled) return NS_OK;
-  Run r = {.out = out, .g = g};
+  Run r = {.out = out, .g = g, .next_probe = 1, .next_snap = 1, .next_ckpt = 1};
   int te = ns_timer_id(o->timers, "setup");
   ns_timer_start(o->timers, te);
   int rc = s->membrane.enabled ? elec_create(&r.e, s, g, err) : NS_OK;
   if (!rc && s->mechanics.enabled) rc = mechs_create(&r.m, s, g, err);
   if (!rc) rc = coupling_create(&r, s, g);
+  if (!rc && o->resume > 0) rc = run_restore(&r, o, err);
   ns_timer_stop(o->timers, te);
   double t_end = s->scene.t_end_ms, probe_dt = s->output.probe_interval_ms;
   double snap_dt = s->output.snapshot_interval_ms;
   /* The electrical step drives the loop; without it the probe interval does. */
   double dt = r.e ? elec_dt_ms(r.e) : probe_dt;
-  long steps = (long)ceil(t_end / dt - 1e-9), next_probe = 1, next_snap = 1;
+  long steps = (long)ceil(t_end / dt - 1e-9);
+  res->steps = steps;
+  if (!rc && o->resume > 0 && (r.n < 1 || r.n >= steps)) {
+    ns_err(err, "%s: step %ld is not inside this scene's run of %ld steps", o->resume_path, r.n, steps);
+    rc = NS_ERR_INPUT;
+  }
+  if (o->resume > 0) {
+    res->ckpt = o->resume_path, res->ckpt_t_ms = r.n * dt;
+    if (o->ckpt_every_ms > 0) r.next_ckpt = (long)floor(r.n * dt / o->ckpt_every_ms + 1e-9) + 1;
+  }
   int tobs = ns_timer_id(o->timers, "probes"), tout = ns_timer_id(o->timers, "output");
   NsProgress pr;
   ns_progress_begin(&pr, s->scene.name, (double)steps, o->quiet);
-  if (!rc) {
+  if (!rc && o->resume <= 0) {
     if (r.e) elec_observe(r.e, 0.0, 1);
     if (r.m) mechs_observe(r.m, 0.0, 1);
     if (snap_dt > 0) rc = snapshot(&r, 0.0);
   }
-  for (long n = 0; n < steps && !rc; n++) {
+  for (long n = r.n; n < steps && !rc; n++) {
     double t = n * dt, t1 = (n + 1) * dt;
     if (t1 > t_end) t1 = t_end;
     if ((rc = advance(&r, t, t1, o->timers, err))) break;
-    int record = t1 >= next_probe * probe_dt - 1e-9 * dt;
-    if (record) next_probe = (long)floor(t1 / probe_dt + 1e-9) + 1;
+    int record = t1 >= r.next_probe * probe_dt - 1e-9 * dt;
+    if (record) r.next_probe = (long)floor(t1 / probe_dt + 1e-9) + 1;
     ns_timer_start(o->timers, tobs);
     if (r.e) elec_observe(r.e, t1, record);
     if (r.m && (record || n + 1 == steps)) mechs_observe(r.m, t1, record);
     ns_timer_stop(o->timers, tobs);
-    if (snap_dt > 0 && t1 >= next_snap * snap_dt - 1e-9 * dt) {
-      next_snap = (long)floor(t1 / snap_dt + 1e-9) + 1;
+    if (snap_dt > 0 && t1 >= r.next_snap * snap_dt - 1e-9 * dt) {
+      r.next_snap = (long)floor(t1 / snap_dt + 1e-9) + 1;
       ns_timer_start(o->timers, tout);
       rc = snapshot(&r, t1);
       ns_timer_stop(o->timers, tout);
       if (rc) snprintf(err->msg, sizeof err->msg, "writing a field snapshot failed (disk full?)");
     }
+    r.n = n + 1;
     if ((n & 255) == 0) ns_progress_update(&pr, (double)n);
+    if (!rc && r.n < steps) rc = checkpoint_point(&r, s, o, t1, dt, res, err);
   }
   if (!rc) {
+    res->step = steps, res->t_ms = t_end;
     ns_progress_end(&pr);
     ns_timer_start(o->timers, tout);
     if ((snap_dt == 0 && snapshot(&r, t_end)) || (r.e && elec_write(r.e, out)) ||

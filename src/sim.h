@@ -9,13 +9,30 @@
 typedef struct {
   int quiet;
   NsTimers *timers;
+  /* checkpoints (README "Checkpoint and restart") */
+  const char *ckpt_path;  /* where checkpoints go (written on a stop request too); NULL: never */
+  double ckpt_every_ms;   /* > 0: also at every multiple of this simulated time */
+  const char *out_path;   /* recorded in the checkpoint, for the resume command */
+  hid_t resume;           /* an open checkpoint (ckpt_open_read) to continue from, or 0 */
+  const char *resume_path;
 } SimOptions;
+
+/* How the loop ended, for the messages of the caller. */
+typedef struct {
+  int stop_signal;        /* NS_INTERRUPTED: the signal that stopped it */
+  long step, steps;       /* steps done, of */
+  double t_ms;            /* simulated time reached */
+  const char *ckpt;       /* the last good checkpoint (written or resumed from), or NULL */
+  double ckpt_t_ms;
+} SimResult;
 
 /* Checks that need the geometry, before any output is created. */
 int sim_check(const Scene *s, const Geometry *g, NsError *err);
 /* Runs the scene's time loop, writes /probes, /fields and /mechanics into out and adds the
- * physics columns of the summary. Returns an NsStatus; err says when, where and why. */
+ * physics columns of the summary. Returns an NsStatus (NS_INTERRUPTED after a stop request,
+ * with the state checkpointed); err says when, where and why. With o->resume the state and
+ * the snapshots so far come from the checkpoint and the loop goes on from its step. */
 int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const SimOptions *o,
-            NsError *err);
+            SimResult *res, NsError *err);
 /* One line per enabled module for `info` and the run log. */
 void sim_describe(FILE *f, const Scene *s, const Geometry *g);

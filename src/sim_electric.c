@@ -40,6 +40,34 @@ struct Elec {
 };
 
 MembraneState *elec_membrane(Elec *e) { return &e->ms; }
+
+/* What evolves: the cable potentials, the gates and currents of every patch, the strains the
+ * mechanics last sent, the C(V)-scaled 1/C, probe buffers, spike detectors and CV probes.
+ * Everything else is rebuilt from the scene by elec_create (src, istim and the cable's work
+ * buffers are refilled before each use). */
+int elec_state_io(Elec *e, CkptIO *io) {
+  MembraneState *ms = &e->ms;
+  const size_t np = (size_t)ms->n, nn = (size_t)e->cable.nf * e->cable.ld, npr = (size_t)e->nprobe;
+  const size_t nf = (size_t)e->cable.nf;
+  const CkptField t[] = {
+      CKPT_FIN("v", e->v, nn), CKPT_ARR("invc", e->cable.invc, nn),
+      CKPT_ARR("v_patch", e->v_patch, np),
+      CKPT_FIN("m", ms->m, np), CKPT_FIN("h", ms->h, np), CKPT_FIN("n", ms->nk, np),
+      CKPT_FIN("m_ls", ms->m_ls, np), CKPT_FIN("h_ls", ms->h_ls, np),
+      CKPT_ARR("eps", ms->eps, np), CKPT_ARR("eps_pl", ms->eps_pl, np),
+      CKPT_ARR("I", ms->I, np), CKPT_ARR("G", ms->G, np),
+      CKPT_VAL("steps", &e->steps), CKPT_VAL("nsamp", &e->nsamp),
+      CKPT_ARR("samples", e->samples, npr * NQ * e->cap), CKPT_ARR("v_prev", e->v_prev, npr),
+      CKPT_ARR("spike_times", e->spike_times, npr * SPIKE_CAP),
+      CKPT_MEMBER("spike_armed", e->spk, armed, npr), CKPT_MEMBER("spike_count", e->spk, count, npr),
+      CKPT_MEMBER("cv_started", e->cv, started, nf), CKPT_MEMBER("cv_have0", e->cv, have[0], nf),
+      CKPT_MEMBER("cv_have1", e->cv, have[1], nf), CKPT_MEMBER("cv_t_prev", e->cv, t_prev, nf),
+      CKPT_MEMBER("cv_v_prev0", e->cv, v_prev[0], nf), CKPT_MEMBER("cv_v_prev1", e->cv, v_prev[1], nf),
+      CKPT_MEMBER("cv_t_cross0", e->cv, t_cross[0], nf),
+      CKPT_MEMBER("cv_t_cross1", e->cv, t_cross[1], nf),
+  };
+  return ckpt_table(io, "/state/elec", t, sizeof t / sizeof *t);
+}
 double elec_dt_ms(const Elec *e) { return e->dt; }
 
 static int list_has(const NsList *l, int v) {

@@ -5,6 +5,7 @@
 
 #include <stdio.h>
 
+#include "nervesim/checkpoint.h"
 #include "nervesim/geometry.h"
 #include "nervesim/io.h"
 #include "nervesim/membrane.h"
@@ -32,3 +33,5 @@ MembraneState *elec_membrane(Elec *e);
 /* The patches' present potential (gathered from the cables), n = patches. */
 const double *elec_patch_voltage(Elec *e);
 double elec_dt_ms(const Elec *e);
+/* Write or read the evolving state (checkpoint table under /state/elec). */
+int elec_state_io(Elec *e, CkptIO *io);

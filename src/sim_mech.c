@@ -32,6 +32,23 @@ struct Mechs {
 
 MechState *mechs_state(Mechs *m) { return &m->st; }
 
+/* The solid (mech_state_io) plus the driver's patch samples, flags, probe buffers and
+ * per-fibre summary extremes; probe and patch maps are rebuilt from the geometry. */
+int mechs_state_io(Mechs *m, CkptIO *io) {
+  const size_t np = (size_t)m->np, nf = (size_t)m->g->bundle.nfibre;
+  const CkptField t[] = {
+      CKPT_ARR("eps_log", m->eps_log, 3 * np), CKPT_ARR("areal", m->areal, np),
+      CKPT_ARR("ep", m->ep, np), CKPT_VAL("fresh", &m->fresh), CKPT_VAL("changed", &m->changed),
+      CKPT_VAL("strain_pending", &m->strain_pending), CKPT_VAL("nsamp", &m->nsamp),
+      CKPT_ARR("samples", m->samples, (size_t)m->nprobe * NMQ * m->cap),
+      CKPT_ARR("max_pe", m->max_pe, nf), CKPT_ARR("max_etot", m->max_etot, nf),
+      CKPT_ARR("disp_load", m->disp_load, nf), CKPT_ARR("disp_after", m->disp_after, nf),
+      CKPT_VAL("solves", &m->solves), CKPT_VAL("sweeps", &m->sweeps),
+  };
+  int rc = ckpt_table(io, "/state/mechs", t, sizeof t / sizeof *t);
+  return rc ? rc : mech_state_io(&m->st, io, "/state/mech");
+}
+
 static void material_from_scene(MechMaterial *mat, const Scene *s, int region, NsError *err,
                                 int *rc) {
   mech_material_default(mat);

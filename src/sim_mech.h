@@ -4,6 +4,7 @@
 
 #include <stdio.h>
 
+#include "nervesim/checkpoint.h"
 #include "nervesim/geometry.h"
 #include "nervesim/io.h"
 #include "nervesim/mech.h"
@@ -24,6 +25,8 @@ int mechs_write(const Mechs *m, hid_t out);
 int mechs_snapshot(const Mechs *m, hid_t out, int index);
 void mechs_summary(const Mechs *m, NsSummary *sum);
 MechState *mechs_state(Mechs *m);
+/* Write or read the evolving state (checkpoint tables under /state/mechs and /state/mech). */
+int mechs_state_io(Mechs *m, CkptIO *io);
 /* Per-patch membrane strains for the coupling: areal (the law's measure) and plastic; copies
  * and returns 1 only when the solid moved since the last call. */
 int mechs_patch_strains(Mechs *m, double *eps_total, double *eps_plastic);

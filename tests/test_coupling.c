@@ -85,7 +85,8 @@ static Trace run_trace(const char *extra) {
   SimOptions o = {.quiet = 1, .timers = &tm};
   NsSummary sum;
   summary_init(&sum, 1);
-  if (sim_run(&s, &g, h.file, &sum, &o, &e)) fail_msg("%s", e.msg);
+  SimResult res;
+  if (sim_run(&s, &g, h.file, &sum, &o, &res, &e)) fail_msg("%s", e.msg);
   if (output_write_scene(h.file, &s) || io_commit(&h, &e)) fail_msg("write");
   Trace tr = {0};
   hid_t f = io_open_read(path, &e);

@@ -38,7 +38,8 @@ static RunResult run_scene(const char *file, const char **sets, int nsets) {
     NsTimers t = {0};
     SimOptions o = {.quiet = 1, .timers = &t};
     summary_init(&r.sum, g.bundle.nfibre);
-    r.rc = sim_run(&s, &g, h.file, &r.sum, &o, &r.err);
+    SimResult res;
+    r.rc = sim_run(&s, &g, h.file, &r.sum, &o, &res, &r.err);
     io_abort(&h);
   }
   geometry_destroy(&g);

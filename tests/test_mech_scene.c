@@ -35,7 +35,8 @@ static int run(const char *extra, double *ux, double *uz, double *xc, double *zc
   SimOptions o = {.quiet = 1, .timers = &t};
   NsSummary sum;
   summary_init(&sum, 1);
-  int rc = sim_run(&s, &g, h.file, &sum, &o, err);
+  SimResult res;
+  int rc = sim_run(&s, &g, h.file, &sum, &o, &res, err);
   if (!rc) rc = output_write_scene(h.file, &s) || io_commit(&h, err);
   else io_abort(&h);
   if (!rc) {

@@ -22,7 +22,8 @@ typedef enum {
   NS_ERR_IO = 2,       /* cannot read or write a file */
   NS_ERR_NUMERIC = 3,  /* NaN, instability, no convergence */
   NS_ERR_MEMORY = 4,   /* allocation failed or refused */
-  NS_ERR_INTERNAL = 5
+  NS_ERR_INTERNAL = 5,
+  NS_INTERRUPTED = 6   /* stopped on request (SIGINT/SIGTERM); the state was checkpointed */
 } NsStatus;
 
 /* An error message that names the file, key, value or place and what was expected. */

@@ -17,7 +17,7 @@ typedef struct {
 
 /* Create path's temporary twin. Refuses to replace an existing path unless force. */
 int io_create(NsH5 *h, const char *path, int force, NsError *err);
-/* Close and rename the temporary file over path. */
+/* Close, fsync and rename the temporary file over path. */
 int io_commit(NsH5 *h, NsError *err);
 /* Close and delete the temporary file (on any error). */
 void io_abort(NsH5 *h);
