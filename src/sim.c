@@ -161,14 +161,13 @@ static int run_save(Run *r, const Scene *s, const SimOptions *o, double t_ms, Ns
 
 static int run_restore(Run *r, const SimOptions *o, NsError *err) {
   CkptIO io = {.file = o->resume, .write = 0, .path = o->resume_path, .err = err};
-  int rc = run_state_io(r, &io);
-  if (!rc) rc = ckpt_finish(&io);
-  if (!rc && io_exists(o->resume, "/fields") &&
+  if (run_state_io(r, &io) || ckpt_finish(&io)) return NS_ERR_INPUT; /* a bad checkpoint */
+  if (io_exists(o->resume, "/fields") &&
       H5Ocopy(o->resume, "/fields", r->out, "/fields", H5P_DEFAULT, H5P_DEFAULT) < 0) {
     ns_err(err, "%s: copying its field snapshots into the output failed", o->resume_path);
-    rc = NS_ERR_IO;
+    return NS_ERR_IO;
   }
-  return rc && rc != NS_ERR_IO ? NS_ERR_INPUT : rc;
+  return NS_OK;
 }
 
 /* After each step: a checkpoint when one is due or a stop was asked for. A periodic checkpoint
@@ -223,7 +222,7 @@ int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const 
     ns_err(err, "%s: step %ld is not inside this scene's run of %ld steps", o->resume_path, r.n, steps);
     rc = NS_ERR_INPUT;
   }
-  if (o->resume > 0) {
+  if (!rc && o->resume > 0) {
     res->ckpt = o->resume_path, res->ckpt_t_ms = r.n * dt;
     if (o->ckpt_every_ms > 0) r.next_ckpt = (long)floor(r.n * dt / o->ckpt_every_ms + 1e-9) + 1;
   }
