@@ -258,7 +258,10 @@ int cmd_run(int argc, char **argv, const char *self) {
               res.ckpt_t_ms, res.ckpt);
     rc = cli_exit_code(rc);
   } else {
-    unlink(ckpt); /* the run it belonged to is complete */
+    unlink(ckpt); /* the run it belonged to is complete (and a crash's leftover temporary) */
+    char tmp[4300];
+    snprintf(tmp, sizeof tmp, "%s.tmp", ckpt);
+    unlink(tmp);
     if (!c.quiet) printf("wrote %s\n", c.out);
     if (c.profile) ns_timers_print(stdout, &timers, ns_wtime() - t0);
   }

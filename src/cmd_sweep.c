@@ -1,9 +1,12 @@
 /* `nervesim sweep`: the cartesian product of the [axis NAME] sections over a base scene, each
  * level a set of overrides; runs them as child processes (-j at a time), skips outputs that
- * exist (outputs appear only when complete), writes one combined summary.csv. */
+ * exist (outputs appear only when complete), resumes scenes that left a checkpoint (an
+ * interrupted run), writes one combined summary.csv. SIGINT/SIGTERM stop launching, are passed
+ * on to the running scenes (each saves a checkpoint) and the sweep waits for them. */
 #include <errno.h>
 #include <ini.h>
 #include <libgen.h>
+#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -12,6 +15,7 @@
 #include <unistd.h>
 
 #include "cli.h"
+#include "nervesim/checkpoint.h"
 #include "nervesim/io.h"
 #include "nervesim/timers.h"
 
@@ -88,8 +92,9 @@ typedef struct {
   char bufs[MAX_AXES + 1][1024];
 } Run;
 
+/* resume: a checkpoint to continue from or NULL; every: --checkpoint-every-ms or NULL. */
 static void run_args(const Sweep *w, Run *r, const char *self, const char *out, int threads,
-                     const char **args, int max) {
+                     const char *resume, const char *every, const char **args, int max) {
   static char tbuf[16];
   int n = 0;
   args[n++] = self;
@@ -111,13 +116,15 @@ static void run_args(const Sweep *w, Run *r, const char *self, const char *out, 
   args[n++] = "--threads";
   args[n++] = tbuf;
   args[n++] = "--quiet";
+  if (resume) args[n++] = "--resume", args[n++] = resume;
+  if (every) args[n++] = "--checkpoint-every-ms", args[n++] = every;
   args[n] = NULL;
 }
 
 static int validate_runs(const Sweep *w, Run *runs, int nrun) {
   for (int i = 0; i < nrun; i++) {
     const char *args[512];
-    run_args(w, &runs[i], "nervesim", "x.h5", 1, args, 500);
+    run_args(w, &runs[i], "nervesim", "x.h5", 1, NULL, NULL, args, 500);
     SceneArgs sa = {.scene_path = w->base};
     for (int k = 3; args[k]; k++)
       if (!strcmp(args[k], "--set")) sa.sets[sa.nsets++] = args[++k];
@@ -184,22 +191,28 @@ static int write_combined(const Sweep *w, Run *runs, int nrun) {
 }
 
 static void sweep_help(FILE *f) {
-  fprintf(f, "usage: nervesim sweep SWEEP.ini [-j N] [--threads T] [--dry-run]\n\n"
+  fprintf(f, "usage: nervesim sweep SWEEP.ini [-j N] [--threads T] [--dry-run]\n"
+             "                      [--checkpoint-every-ms T]\n\n"
              "SWEEP.ini: [sweep] base = SCENE.ini (relative to the sweep file), out_dir = DIR\n"
              "(default out/<sweep name>), set = common overrides; then [axis NAME] sections\n"
              "whose keys are level labels and values whitespace-separated section.key=value\n"
              "overrides. Every combination is one scene, named <label>_<label>_...; outputs\n"
-             "that exist are complete (written atomically) and are skipped.\n");
+             "that exist are complete (written atomically) and are skipped; a scene that left a\n"
+             "checkpoint (OUT.ckpt.h5: interrupted) is resumed from it. --checkpoint-every-ms\n"
+             "is passed to every scene. SIGINT/SIGTERM stop the sweep: running scenes save\n"
+             "checkpoints, and running the sweep again resumes them.\n");
 }
 
 int cmd_sweep(int argc, char **argv, const char *self) {
   const char *path = NULL;
   int jobs = 1, threads = 0, dry = 0;
+  const char *every = NULL;
   for (int i = 1; i < argc; i++) {
     if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) return sweep_help(stdout), 0;
     else if (!strcmp(argv[i], "-j") && i + 1 < argc) jobs = atoi(argv[++i]);
     else if (!strcmp(argv[i], "--threads") && i + 1 < argc) threads = atoi(argv[++i]);
     else if (!strcmp(argv[i], "--dry-run")) dry = 1;
+    else if (!strcmp(argv[i], "--checkpoint-every-ms") && i + 1 < argc) every = argv[++i];
     else if (argv[i][0] != '-' && !path) path = argv[i];
     else return sweep_help(stderr), NS_EXIT_USAGE;
   }
@@ -279,23 +292,27 @@ int cmd_sweep(int argc, char **argv, const char *self) {
   else snprintf(exe, sizeof exe, "%s", self);
   printf("sweep %s: %d scenes, %d at a time, %d thread(s) each, into %s\n", path, nrun, jobs,
          threads, w->out_dir);
-  int running = 0, next = 0, done = 0, failed = 0, skipped = 0;
+  ckpt_signals_install(0); /* no SA_RESTART: wait() returns so the stop is passed on */
+  int running = 0, next = 0, done = 0, failed = 0, skipped = 0, stopped = 0, interrupted = 0;
   pid_t pids[64] = {0};
   int slot_run[64];
   double slot_t0[64], t0 = ns_wtime();
   while (next < nrun || running > 0) {
-    while (running < jobs && next < nrun) {
+    while (running < jobs && next < nrun && !stopped) {
       Run *r = &runs[next];
-      char out[4200], log[4200];
+      char out[4200], log[4200], ckpt[4300];
       snprintf(out, sizeof out, "%s/%s.h5", w->out_dir, r->name);
       snprintf(log, sizeof log, "%s/%s.log", w->out_dir, r->name);
-      if (access(out, F_OK) == 0) {
+      if (access(out, F_OK) == 0) { /* only a complete output has this name */
         printf("[%d/%d] %s: complete, skipped\n", ++done, nrun, r->name);
         skipped++, next++;
         continue;
       }
+      ckpt_path_for(out, ckpt, sizeof ckpt);
+      int resume = access(ckpt, F_OK) == 0;
+      if (resume && !dry) printf("[%d/%d] %s: resuming from %s\n", done + 1, nrun, r->name, ckpt);
       const char *args[512];
-      run_args(w, r, exe, out, threads, args, 500);
+      run_args(w, r, exe, out, threads, resume ? ckpt : NULL, every, args, 500);
       if (dry) {
         for (int k = 0; args[k]; k++) printf("%s%s", k ? " " : "", args[k]);
         printf("\n");
@@ -318,24 +335,43 @@ int cmd_sweep(int argc, char **argv, const char *self) {
     if (running == 0) break;
     int status;
     pid_t pid = wait(&status);
+    int sig = ckpt_stop_signal(0);
+    if (sig && !stopped) { /* pass it on: each running scene saves a checkpoint and stops */
+      stopped = sig;
+      printf("sweep: %s: stopping; waiting for %d running scene(s) to save checkpoints\n",
+             ckpt_signal_name(sig), running);
+      for (int s = 0; s < 64; s++)
+        if (pids[s]) kill(pids[s], sig);
+    }
+    if (pid < 0) continue; /* interrupted by the signal */
     for (int s = 0; s < 64; s++)
       if (pids[s] == pid) {
-        int ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
+        int code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+        char out[4700], ckpt[4800];
+        snprintf(out, sizeof out, "%s/%s.h5", w->out_dir, runs[slot_run[s]].name);
+        ckpt_path_for(out, ckpt, sizeof ckpt);
+        /* stopped with its state saved (killed outright it has no checkpoint: a failure) */
+        int stop = (code == 128 + SIGINT || code == 128 + SIGTERM) && access(ckpt, F_OK) == 0;
         printf("[%d/%d] %s: %s (%.1f s)%s\n", ++done, nrun, runs[slot_run[s]].name,
-               ok ? "ok" : "FAILED", ns_wtime() - slot_t0[s],
-               ok ? "" : "; see its .log beside the output");
-        failed += !ok;
+               code == 0 ? "ok" : stop ? "interrupted" : "FAILED", ns_wtime() - slot_t0[s],
+               code == 0 ? "" : stop ? "; its checkpoint is resumed when the sweep runs again"
+                                     : "; see its .log beside the output");
+        failed += code && !stop;
+        interrupted += stop;
         pids[s] = 0;
         running--;
       }
   }
-  printf("sweep: %d run, %d skipped, %d failed, %.1f s\n", nrun - skipped - failed, skipped,
-         failed, ns_wtime() - t0);
+  int left = nrun - done;
+  printf("sweep: %d run, %d skipped, %d failed, %d interrupted, %d not started, %.1f s\n",
+         done - skipped - failed - interrupted, skipped, failed, interrupted, left,
+         ns_wtime() - t0);
   if (!dry && write_combined(w, runs, nrun)) {
     fprintf(stderr, "nervesim sweep: cannot write %s/summary.csv\n", w->out_dir);
     failed++;
   }
   free(runs);
   free(w);
-  return failed ? NS_EXIT_NUMERIC : 0;
+  if (failed) return NS_EXIT_NUMERIC;
+  return stopped ? 128 + stopped : interrupted || left ? 128 + SIGINT : 0;
 }
