@@ -146,7 +146,7 @@ static int write_combined(const Sweep *w, Run *runs, int nrun) {
   char header[8192] = "";
   int wrote_header = 0;
   for (int i = 0; i < nrun; i++) {
-    char h5[4200], cols[8192];
+    char h5[4700], cols[8192];
     NsError err;
     snprintf(h5, sizeof h5, "%s/%s.h5", w->out_dir, runs[i].name);
     hid_t file = io_open_read(h5, &err);
@@ -300,7 +300,7 @@ int cmd_sweep(int argc, char **argv, const char *self) {
   while (next < nrun || running > 0) {
     while (running < jobs && next < nrun && !stopped) {
       Run *r = &runs[next];
-      char out[4200], log[4200], ckpt[4300];
+      char out[4700], log[4700], ckpt[4800];
       snprintf(out, sizeof out, "%s/%s.h5", w->out_dir, r->name);
       snprintf(log, sizeof log, "%s/%s.log", w->out_dir, r->name);
       if (access(out, F_OK) == 0) { /* only a complete output has this name */
