@@ -118,7 +118,7 @@ static int advance(Run *r, double t, double t1, NsTimers *tm, NsError *err) {
 }
 
 /* Everything a resume needs besides the modules' own tables: the loop counters and the
- * coupling's piezo reference (vrest is rebuilt identically, saved as a check). */
+ * coupling's piezo reference voltages and update counter. */
 static int run_state_io(Run *r, CkptIO *io) {
   Coupling *c = &r->c;
   size_t np = (size_t)r->g->patches.n;
