@@ -1,0 +1,210 @@
+#!/usr/bin/python3
+"""Draw the reference paper's figures and Table 1 from a finished study sweep.
+
+    /usr/bin/python3 tools/paper_figures.py [out/paper] [--out docs/figures]
+
+Reads OUT_DIR/summary.csv (one row per scene and fibre, axis columns size, type, load, AC) and
+each scene's /profiles (slice x sample traces; probe slices chosen by the rules in
+src/sim_probes.c) and writes PNGs plus table1.md / paper_numbers.csv:
+  fig3_pressure.png   V on fibre #3 at the maxur slice (SB UN / SB MY) and its radial
+                      displacement (SB/BB x UN/MY), 25 and 192 kPa, AC 0 and 1 (Cinelli Fig. 3)
+  fig5_stretch_V.png  V on fibre #3 at the maxuz slice, small bundles, every elongation (Fig. 5)
+  fig6_peakV_PE.png   peak V and plastic strain at the maxuz slice against elongation (Fig. 6)
+  fig7_peakV_Etot.png peak V at the maxV slice and fibre #3's largest total strain (Fig. 7)
+  table1.png          Table 1: radial displacement peak during / after loading, PE, Etot
+Stretch levels with no finished scene are left out; a missing scene is reported, not faked."""
+import csv
+import os
+import sys
+
+import h5py
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+STRETCH = [("s5", 5), ("s14", 14), ("s25", 25), ("s30", 30), ("s60", 60)]
+PRESS = [("p25", "25 kPa"), ("p192", "192 kPa")]
+TAG = {("small", "un"): "SBUN", ("small", "my"): "SBMY", ("big", "un"): "BBUN",
+       ("big", "my"): "BBMY"}
+FIBRE = 3
+
+
+def load_summary(out_dir):
+    rows = {}
+    with open(os.path.join(out_dir, "summary.csv")) as f:
+        r = csv.reader(f)
+        head = next(r)
+        ifib = head.index("diameter_um") - 1  # the summary's fibre number precedes it
+        naxes = ifib - 1
+        for row in r:
+            if int(float(row[ifib])) != FIBRE:
+                continue
+            d = {"scene": row[0]}
+            d.update({k: float(v) for k, v in zip(head[ifib:], row[ifib:])})
+            rows[tuple(row[1:1 + naxes])] = d  # (size, type, load, AC) level labels
+    return rows
+
+
+def trace(out_dir, key, probe, quantity):
+    """time (ms) and the quantity at fibre #3's probe slice (k_maxur, k_maxuz or k_maxV)."""
+    path = os.path.join(out_dir, "_".join(key) + ".h5")
+    if not os.path.exists(path):
+        return None, None
+    with h5py.File(path, "r") as f:
+        g = f[f"/profiles/f{FIBRE}"]
+        k = int(g.attrs[probe])
+        return f["/profiles/time_ms"][:], g[quantity][k, :]
+
+
+def fig3(out_dir, rows, dest):
+    fig, ax = plt.subplots(2, 3, figsize=(15, 8))
+    for col, fib in enumerate(["un", "my"]):
+        a = ax[0, col]
+        for load, lab in PRESS:
+            for ac, ls in (("ac0", "-"), ("ac1", "--")):
+                t, v = trace(out_dir, ("small", fib, load, ac), "k_maxur", "V_mV")
+                if t is not None:
+                    a.plot(t, v, ls, label=f"{lab}, AC={ac[2]}")
+        a.set(title=f"{TAG['small', fib]}: V on fibre #3 (max radial displacement slice)",
+              xlabel="t [ms]", ylabel="V [mV]")
+        a.axvspan(2, 67, color="0.93")
+        a.legend(fontsize=8)
+    for i, (size, fib) in enumerate([("small", "un"), ("big", "un"), ("small", "my"),
+                                     ("big", "my")]):
+        a = ax[i // 2, 2] if i < 2 else ax[1, i - 2]
+        for load, lab in PRESS:
+            t, u = trace(out_dir, (size, fib, load, "ac0"), "k_maxur", "ur_nm")
+            if t is not None:
+                a.plot(t, u, label=f"{lab}, AC=0")
+        a.set(title=f"{TAG[size, fib]}: radial displacement, fibre #3", xlabel="t [ms]",
+              ylabel="u_r [nm]")
+        a.axvspan(2, 67, color="0.93")
+        a.legend(fontsize=8)
+    fig.suptitle("Compression (cf. Cinelli et al. Fig. 3); load on 2-67 ms, grey")
+    fig.tight_layout()
+    fig.savefig(os.path.join(dest, "fig3_pressure.png"), dpi=90)
+    plt.close(fig)
+
+
+def fig5(out_dir, dest):
+    fig, ax = plt.subplots(2, 2, figsize=(14, 8), sharex=True)
+    for col, fib in enumerate(["un", "my"]):
+        for row, ac in enumerate(["ac0", "ac1"]):
+            a = ax[row, col]
+            for load, pct in STRETCH:
+                t, v = trace(out_dir, ("small", fib, load, ac), "k_maxuz", "V_mV")
+                if t is not None:
+                    a.plot(t, v, label=f"{pct} %")
+            a.axvspan(2, 67, color="0.93")
+            a.set(title=f"{TAG['small', fib]}, AC = {ac[2]}: V on fibre #3 (max axial "
+                  "displacement slice)", ylabel="V [mV]")
+            a.legend(fontsize=8, ncol=5)
+    for a in ax[1]:
+        a.set_xlabel("t [ms]")
+    fig.suptitle("Elongation (cf. Cinelli et al. Fig. 5); load on 2-67 ms, grey")
+    fig.tight_layout()
+    fig.savefig(os.path.join(dest, "fig5_stretch_V.png"), dpi=90)
+    plt.close(fig)
+
+
+def vs_elongation(rows, dest, name, left, right, title):
+    fig, ax = plt.subplots(2, 2, figsize=(13, 8))
+    for r, size in enumerate(["small", "big"]):
+        for c, (col, ylab) in enumerate([left, right]):
+            a = ax[r, c]
+            for fib in ("un", "my"):
+                for ac, mk in (("ac0", "o-"), ("ac1", "s--")):
+                    xs, ys = [], []
+                    for load, pct in STRETCH:
+                        d = rows.get((size, fib, load, ac))
+                        if d is not None and np.isfinite(d[col]):
+                            xs.append(pct)
+                            ys.append(d[col] * (100 if col in ("PE_maxuz", "max_Etot") else 1))
+                    if xs:
+                        a.plot(xs, ys, mk, label=f"{TAG[size, fib]} AC={ac[2]}")
+            a.set(xlabel="elongation [%]", ylabel=ylab, title=f"{size} bundles")
+            a.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(os.path.join(dest, name), dpi=90)
+    plt.close(fig)
+
+
+def table1(rows, dest):
+    cols = [(s, f) for f in ("un", "my") for s in ("small", "big")]
+    lines = ["| quantity | load | " + " | ".join(TAG[c] for c in cols) + " |",
+             "|---|---|" + "---|" * len(cols)]
+    cells = []
+    spec = [("radial displacement peak, loading [nm]", "disp_peak_load_nm", 1, "%.3f"),
+            ("radial displacement peak, after [nm]", "disp_after_nm", 1, "%.3f"),
+            ("max plastic strain, fibre #3 [%]", "max_PE", 100, "%.3g"),
+            ("max total strain, fibre #3 [%]", "max_Etot", 100, "%.3g")]
+    for label, col, scale, fmt in spec:
+        for load, lab in PRESS:
+            vals = []
+            for size, fib in cols:
+                d = rows.get((size, fib, load, "ac0"))
+                vals.append(fmt % (d[col] * scale) if d else "n/a")
+            lines.append(f"| {label} | {lab} | " + " | ".join(vals) + " |")
+            cells.append([label, lab] + vals)
+    with open(os.path.join(dest, "table1.md"), "w") as f:
+        f.write("Table 1 (AC = 0), fibre #3, from tools/paper_figures.py\n\n" +
+                "\n".join(lines) + "\n")
+    fig, ax = plt.subplots(figsize=(13, 3.6))
+    ax.axis("off")
+    t = ax.table(cellText=cells, colLabels=["quantity", "load"] + [TAG[c] for c in cols],
+                 loc="center", cellLoc="center")
+    t.auto_set_font_size(False)
+    t.set_fontsize(9)
+    t.scale(1, 1.4)
+    ax.set_title("Table 1 (cf. Cinelli et al.): compression, fibre #3, AC = 0")
+    fig.tight_layout()
+    fig.savefig(os.path.join(dest, "table1.png"), dpi=90)
+    plt.close(fig)
+
+
+def numbers(rows, dest):
+    """Every study number the comparison document quotes, one row per scene (fibre #3)."""
+    keys = ["peak_V_mV", "peak_t_ms", "peak_V_maxuz_mV", "peak_t_maxuz_ms", "peak_V_maxV_mV",
+            "baseline_pre_maxuz_mV", "baseline_load_maxuz_mV", "baseline_post_maxuz_mV",
+            "disp_peak_load_nm", "disp_after_nm", "max_PE", "PE_maxuz", "max_Etot",
+            "Etot_maxV", "fired", "failed", "spikes"]
+    with open(os.path.join(dest, "paper_numbers.csv"), "w") as f:
+        f.write("scene," + ",".join(keys) + "\n")
+        for key in sorted(rows):
+            d = rows[key]
+            f.write(d["scene"] + "," + ",".join("%.6g" % d[k] for k in keys) + "\n")
+
+
+def main():
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    out_dir = args[0] if args else "out/paper"
+    dest = sys.argv[sys.argv.index("--out") + 1] if "--out" in sys.argv else "docs/figures"
+    if "--out" in sys.argv and dest in args:
+        args.remove(dest)
+    os.makedirs(dest, exist_ok=True)
+    rows = load_summary(out_dir)
+    expected = [(s, f, l, a) for s in ("small", "big") for f in ("un", "my")
+                for l, _ in PRESS + STRETCH for a in ("ac0", "ac1")]
+    missing = [k for k in expected if k not in rows]
+    if missing:
+        print(f"{len(missing)} of {len(expected)} scenes missing: " +
+              ", ".join("_".join(k) for k in missing[:8]) + (" ..." if len(missing) > 8 else ""))
+    fig3(out_dir, rows, dest)
+    fig5(out_dir, dest)
+    vs_elongation(rows, dest, "fig6_peakV_PE.png", ("peak_V_maxuz_mV", "peak V [mV]"),
+                  ("PE_maxuz", "max plastic strain [%]"),
+                  "At fibre #3's max axial displacement slice (cf. Cinelli et al. Fig. 6)")
+    vs_elongation(rows, dest, "fig7_peakV_Etot.png", ("peak_V_maxV_mV", "peak V [mV]"),
+                  ("max_Etot", "max total strain on fibre #3 [%]"),
+                  "At fibre #3's max peak voltage slice (cf. Cinelli et al. Fig. 7)")
+    table1(rows, dest)
+    numbers(rows, dest)
+    print(f"wrote {dest}/fig3_pressure.png fig5_stretch_V.png fig6_peakV_PE.png "
+          "fig7_peakV_Etot.png table1.png table1.md paper_numbers.csv")
+
+
+if __name__ == "__main__":
+    main()
