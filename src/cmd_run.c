@@ -231,7 +231,8 @@ int cmd_run(int argc, char **argv, const char *self) {
   NsSummary sum;
   summary_init(&sum, g.bundle.nfibre);
   output_geometry_summary(&sum, &g);
-  SimOptions so = {.quiet = c.quiet, .timers = &timers, .ckpt_path = ckpt,
+  SimOptions so = {.quiet = c.quiet, .timers = &timers, .report = c.quiet && !c.profile ? NULL : stdout,
+                   .ckpt_path = ckpt,
                    .ckpt_every_ms = c.every_ms, .out_path = c.out, .resume = ck,
                    .resume_path = c.resume};
   SimResult res;

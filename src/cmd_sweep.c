@@ -116,6 +116,7 @@ static void run_args(const Sweep *w, Run *r, const char *self, const char *out, 
   args[n++] = "--threads";
   args[n++] = tbuf;
   args[n++] = "--quiet";
+  args[n++] = "--profile";  /* the log keeps the time per module and the solve counts */
   if (resume) args[n++] = "--resume", args[n++] = resume;
   if (every) args[n++] = "--checkpoint-every-ms", args[n++] = every;
   args[n] = NULL;

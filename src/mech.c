@@ -617,6 +617,7 @@ int mech_advance(MechState *st, double t_s, MechSolveInfo *info) {
     if (!(L->pressure_Pa != 0 || L->stretch || st->released)) st->lambda_n = lam;  /* no load */
     if (lam != st->lambda_n) {
       MechSolveInfo si;
+      if (L->ramp_s == 0) st->time_s = tb;  /* a step: every increment belongs to tb */
       rc = mech_solve_static(st, lam, tb, &si);
       add_info(&tot, &si);
       moved = 1;

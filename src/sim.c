@@ -271,6 +271,16 @@ int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const 
     if (r.m) mechs_summary(r.m, sum);
     if (probes_paper(s, g, r.e, r.m, out, sum)) rc = NS_ERR_IO;
     if (r.c.piezo && io_attr_f64(out, "/mechanics", "piezo_updates", (double)r.c.piezo_solves)) rc = NS_ERR_IO;
+    if (o->report) {
+      fprintf(o->report, "run: %ld steps of %.6g ms", steps, dt);
+      if (r.m) {
+        long inc, evals;
+        mechs_counts(r.m, &inc, &evals);
+        fprintf(o->report, "; mechanics: %ld increments (%ld piezo re-solves), %ld force "
+                "evaluations", inc, r.c.piezo_solves, evals);
+      }
+      fprintf(o->report, "\n");
+    }
   }
   coupling_destroy(&r.c);
   elec_destroy(r.e);

@@ -272,6 +272,10 @@ void mechs_observe(Mechs *m, double t, int record) {
   m->nsamp++;
 }
 
+void mechs_counts(const Mechs *m, long *increments, long *evaluations) {
+  *increments = m->solves, *evaluations = m->sweeps;
+}
+
 MechsProfile mechs_profile(const Mechs *m) {
   MechsProfile p = {{NULL}, m->samples, m->nsamp, m->cap, m->g->grid.nz};
   const ptrdiff_t nsl = (ptrdiff_t)m->g->bundle.nfibre * m->g->grid.nz;

@@ -37,6 +37,8 @@ typedef struct {
   int nsamp, cap, nz;
 } MechsProfile;
 MechsProfile mechs_profile(const Mechs *m);
+/* Quasistatic increments solved and force evaluations (sweeps) spent so far. */
+void mechs_counts(const Mechs *m, long *increments, long *evaluations);
 void mechs_describe(FILE *f, const Scene *s, const Geometry *g);
 /* Scene -> module parameters. */
 int mechs_params(MechParams *p, const Scene *s, const Geometry *g, NsError *err);
