@@ -67,7 +67,7 @@ TEST_BIN := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC))
 BENCH_SRC:= $(wildcard perf/bench_*.c)
 BENCH_BIN:= $(patsubst perf/%.c,$(BUILD)/perf/%,$(BENCH_SRC))
 
-.PHONY: all check verify bench run deps format clean tidy info depcheck docs fuzz
+.PHONY: all check verify bench run deps format clean tidy info depcheck docs fuzz workprecision
 .SECONDARY:
 
 all: depcheck $(BIN)
@@ -106,6 +106,12 @@ verify: depcheck $(BIN) $(TEST_BIN)
 
 bench: depcheck $(BIN) $(BENCH_BIN)
 	@BUILD=$(BUILD) PYTHON=$(PYTHON) bash perf/run.sh $(BENCH_BIN)
+
+# Work-precision study of the electrical knobs (dt, gate scheme, cable method, fast kernels):
+# about 20 min on 1 core, resumable (runs kept in $(BUILD)/wp); writes perf/workprecision.csv,
+# perf/wp_<scene>.png and perf/WORKPRECISION.md. Not part of check.
+workprecision: depcheck $(BIN)
+	OMP_NUM_THREADS=1 $(PYTHON) tools/workprecision.py --bin $(BIN) --work $(BUILD)/wp --out perf
 
 run: all
 	@mkdir -p out
