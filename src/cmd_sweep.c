@@ -31,7 +31,7 @@ typedef struct {
 } Axis;
 
 typedef struct {
-  char base[4096], out_dir[4096], common[1024], dir[4096];
+  char base[4096], out_dir[4096], common[1024], dir[4096], order[512];
   int naxes, failed;
   Axis axis[MAX_AXES];
   char err[1024];
@@ -44,8 +44,9 @@ static int sweep_handler(void *user, const char *section, const char *name, cons
     if (!strcmp(name, "base")) snprintf(w->base, sizeof w->base, "%s", value);
     else if (!strcmp(name, "out_dir")) snprintf(w->out_dir, sizeof w->out_dir, "%s", value);
     else if (!strcmp(name, "set")) snprintf(w->common, sizeof w->common, "%s", value);
+    else if (!strcmp(name, "order")) snprintf(w->order, sizeof w->order, "%s", value);
     else {
-      snprintf(w->err, sizeof w->err, "[sweep] unknown key '%s' (expected base, out_dir, set)", name);
+      snprintf(w->err, sizeof w->err, "[sweep] unknown key '%s' (expected base, out_dir, set, order)", name);
       w->failed = 1;
       return 0;
     }
@@ -120,6 +121,41 @@ static void run_args(const Sweep *w, Run *r, const char *self, const char *out, 
   if (resume) args[n++] = "--resume", args[n++] = resume;
   if (every) args[n++] = "--checkpoint-every-ms", args[n++] = every;
   args[n] = NULL;
+}
+
+/* [sweep] order = AXIS ...: run the scenes with these axes varying slowest first (names and
+ * outputs keep the file's axis order), e.g. the cheap loads of every bundle before the costly. */
+static int order_rank[MAX_AXES], order_n;
+static int cmp_order(const void *a, const void *b) {
+  const Run *x = a, *y = b;
+  for (int i = 0; i < order_n; i++) {
+    const int ax = order_rank[i];
+    if (x->level[ax] != y->level[ax]) return x->level[ax] - y->level[ax];
+  }
+  return 0;
+}
+
+static int sort_runs(const Sweep *w, Run *runs, int nrun) {
+  char buf[512], *save = NULL;
+  snprintf(buf, sizeof buf, "%s", w->order);
+  order_n = 0;
+  for (char *tok = strtok_r(buf, " \t,", &save); tok; tok = strtok_r(NULL, " \t,", &save)) {
+    int found = -1;
+    for (int a = 0; a < w->naxes; a++)
+      if (!strcmp(w->axis[a].name, tok)) found = a;
+    if (found < 0 || order_n == MAX_AXES) {
+      fprintf(stderr, "nervesim sweep: [sweep] order: '%s' is not an axis\n", tok);
+      return -1;
+    }
+    order_rank[order_n++] = found;
+  }
+  for (int a = 0; a < w->naxes; a++) { /* the axes not named keep the file order after them */
+    int named = 0;
+    for (int i = 0; i < order_n; i++) named |= order_rank[i] == a;
+    if (!named && order_n < MAX_AXES) order_rank[order_n++] = a;
+  }
+  qsort(runs, (size_t)nrun, sizeof *runs, cmp_order);  /* keys are unique: deterministic */
+  return 0;
 }
 
 static int validate_runs(const Sweep *w, Run *runs, int nrun) {
@@ -273,7 +309,7 @@ int cmd_sweep(int argc, char **argv, const char *self) {
                                w->axis[a].label[runs[i].level[a]]);
     if (w->naxes == 0) snprintf(runs[i].name, sizeof runs[i].name, "base");
   }
-  if (!runs || validate_runs(w, runs, nrun)) {
+  if (!runs || (w->order[0] && sort_runs(w, runs, nrun)) || validate_runs(w, runs, nrun)) {
     free(runs);
     free(w);
     return NS_EXIT_INPUT;
