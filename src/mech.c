@@ -446,8 +446,13 @@ static double first_yield_fraction(const MechState *st) {
     const double q0 = mech_von_mises(s0), q1 = mech_von_mises(s1), qh = mech_von_mises(sh);
     const double f0 = q0 * q0, f1 = q1 * q1, fh = qh * qh, y2 = sy * sy;
     if (f1 <= y2) continue;
-    if (f0 >= y2) return 0.0;
     const double a = fmax(2 * f1 + 2 * f0 - 4 * fh, 0.0), b = 4 * fh - 3 * f0 - f1, g = y2 - f0;
+    /* at or past yield already (a piezo re-solve is elastic about a plastic state, so a cell
+     * may sit slightly outside): it yields now if the path loads it, not if it unloads */
+    if (f0 >= y2) {
+      if (b < 0) continue;
+      return 0.0;
+    }
     const double den = b + sqrt(fmax(b * b + 4 * a * g, 0.0));
     const double t = den > 0 ? 2 * g / den : 1.0;
     if (t < tmin) tmin = t;
