@@ -218,30 +218,51 @@ ptrdiff_t cable_kernel_rkl2_stage(const CableOp *op, const double *src, double m
   return run(&P);
 }
 
-static inline void gather_node(int n, ptrdiff_t ld, const ptrdiff_t *restrict slice_start,
-                               const double *restrict area_cm2,
-                               const double *restrict j_uA_cm2, const double *restrict i_stim,
-                               double *restrict src, ptrdiff_t i) {
+/* One node: src = i_stim - sum j area; with g (the patches' dI/dV) also gs = sum g area. */
+static inline __attribute__((always_inline)) void
+gather_node(const int hg, int n, ptrdiff_t ld, const ptrdiff_t *restrict slice_start,
+            const double *restrict area_cm2, const double *restrict j_uA_cm2,
+            const double *restrict g_mS_cm2, const double *restrict i_stim,
+            double *restrict src, double *restrict gs, ptrdiff_t i) {
   const ptrdiff_t o = (i / n) * ld + i % n;
-  double s = i_stim ? i_stim[o] : 0.0;
-  for (ptrdiff_t p = slice_start[i]; p < slice_start[i + 1]; p++) s -= j_uA_cm2[p] * area_cm2[p];
+  double s = i_stim ? i_stim[o] : 0.0, q = 0.0;
+  for (ptrdiff_t p = slice_start[i]; p < slice_start[i + 1]; p++) {
+    s -= j_uA_cm2[p] * area_cm2[p];
+    if (hg) q += g_mS_cm2[p] * area_cm2[p];
+  }
   src[o] = s;
+  if (hg) gs[o] = q;
 }
 
-void cable_kernel_gather(const CableOp *op, const ptrdiff_t *slice_start,
-                         const double *area_cm2, const double *j_uA_cm2,
-                         const double *i_stim, double *src) {
+static void gather(const int hg, const CableOp *op, const ptrdiff_t *slice_start,
+                   const double *area_cm2, const double *j_uA_cm2, const double *g_mS_cm2,
+                   const double *i_stim, double *src, double *gs) {
   const int n = op->n;
   const ptrdiff_t nn = (ptrdiff_t)op->nf * n, ld = op->ld;
   /* One node per iteration, its patches summed in patch order: deterministic. Serial below
    * CABLE_PAR_MIN without entering an OpenMP region (see run()). */
   if (nn < CABLE_PAR_MIN) {
-    for (ptrdiff_t i = 0; i < nn; i++) gather_node(n, ld, slice_start, area_cm2, j_uA_cm2, i_stim, src, i);
+    for (ptrdiff_t i = 0; i < nn; i++)
+      gather_node(hg, n, ld, slice_start, area_cm2, j_uA_cm2, g_mS_cm2, i_stim, src, gs, i);
     return;
   }
 #pragma omp parallel for default(none) schedule(static) \
-    shared(n, nn, ld, slice_start, area_cm2, j_uA_cm2, i_stim, src)
-  for (ptrdiff_t i = 0; i < nn; i++) gather_node(n, ld, slice_start, area_cm2, j_uA_cm2, i_stim, src, i);
+    shared(hg, n, nn, ld, slice_start, area_cm2, j_uA_cm2, g_mS_cm2, i_stim, src, gs)
+  for (ptrdiff_t i = 0; i < nn; i++)
+    gather_node(hg, n, ld, slice_start, area_cm2, j_uA_cm2, g_mS_cm2, i_stim, src, gs, i);
+}
+
+void cable_kernel_gather(const CableOp *op, const ptrdiff_t *slice_start,
+                         const double *area_cm2, const double *j_uA_cm2,
+                         const double *i_stim, double *src) {
+  gather(0, op, slice_start, area_cm2, j_uA_cm2, NULL, i_stim, src, NULL);
+}
+
+void cable_kernel_gather_lin(const CableOp *op, const ptrdiff_t *slice_start,
+                             const double *area_cm2, const double *j_uA_cm2,
+                             const double *g_mS_cm2, const double *i_stim, double *src,
+                             double *g_node_mS) {
+  gather(1, op, slice_start, area_cm2, j_uA_cm2, g_mS_cm2, i_stim, src, g_node_mS);
 }
 
 /* ---- implicit theta-method (backward Euler theta = 1, Crank-Nicolson theta = 1/2) -------
@@ -250,7 +271,12 @@ void cable_kernel_gather(const CableOp *op, const ptrdiff_t *slice_start,
  * definite), V1 = V0 + dt ((1 - theta) M(V0) + theta M(V1)) is
  *   (C / (theta dt) + A) dV = r(V0) / theta,   V1 = V0 + dV,
  * a symmetric positive definite system; a uniform state at v_bc gives r = 0 and dV = 0
- * exactly. Grounded ECM: one tridiagonal (Thomas) solve per fibre, no pivoting needed (A
+ * exactly. Linearised membrane current (cable_kernel_theta_lin): src holds -I^n at the step
+ * start and the current at the new potential is I^n + G (V - V0), G = sum over the node's
+ * patches of dI/dV x area (mS, >= 0); theta-weighted, the G dV term moves to the left:
+ *   (C / (theta dt) + A + diag G) dV = r(V0) / theta,
+ * i.e. G joins the diagonal only (r(V0) already has -I^n; the -G V0 of the non-delta form
+ * cancels against +G V0). Grounded ECM: one tridiagonal (Thomas) solve per fibre, no pivoting needed (A
  * strictly diagonally dominant: pivots > g_right, multipliers in (0, 1)). Ephaptic: the
  * face operator K = diag(g) - alpha g g^T couples the fibres, so the system is block
  * tridiagonal with nf x nf blocks, solved by block Thomas with a dense Cholesky factor of
@@ -265,11 +291,12 @@ enum { TH_GRP = 4 }; /* fibres interleaved in one Thomas sweep: independent divi
 /* Pivot diagonal d = C/(theta dt) + g_l + g_r + gd and right-hand side r(V0)/theta of one
  * node (r as the explicit kernels: inflow, then - gd (V - v_bc), then + src). */
 static inline __attribute__((always_inline)) void
-th_node(const int hgd, const int hsrc, double vm, double vk, double vp, double gl, double gr,
-        double ic, double gdk, double sk, double tdt, double rth, double vbc, double *d,
-        double *rhs) {
+th_node(const int hgd, const int hsrc, const int hgm, double vm, double vk, double vp,
+        double gl, double gr, double ic, double gdk, double sk, double gmk, double tdt,
+        double rth, double vbc, double *d, double *rhs) {
   double r = gr * (vp - vk) - gl * (vk - vm), dd = 1.0 / (tdt * ic) + gl + gr;
   if (hgd) { r -= gdk * (vk - vbc); dd += gdk; }
+  if (hgm) dd += gmk; /* linearised membrane current: diagonal only (delta form) */
   if (hsrc) r += sk;
   *d = dd;
   *rhs = r * rth;
@@ -277,13 +304,13 @@ th_node(const int hgd, const int hsrc, double vm, double vk, double vp, double g
 
 /* Vectorisable pre-pass of one fibre: d into e[], r/theta into y[] (ends peeled). */
 static inline __attribute__((always_inline)) void
-th_prep(const int hgd, const int hsrc, int n, const double *restrict v,
+th_prep(const int hgd, const int hsrc, const int hgm, int n, const double *restrict v,
         const double *restrict g, const double *restrict ic, const double *restrict gd,
-        const double *restrict s, double tdt, double rth, double vbc, double *restrict e,
-        double *restrict y) {
+        const double *restrict s, const double *restrict gm, double tdt, double rth,
+        double vbc, double *restrict e, double *restrict y) {
 #define TH_NODE(k, vm, vp)                                                                   \
-  th_node(hgd, hsrc, vm, v[k], vp, g[k], g[(k) + 1], ic[k], hgd ? gd[k] : 0.0,              \
-          hsrc ? s[k] : 0.0, tdt, rth, vbc, &e[k], &y[k])
+  th_node(hgd, hsrc, hgm, vm, v[k], vp, g[k], g[(k) + 1], ic[k], hgd ? gd[k] : 0.0,         \
+          hsrc ? s[k] : 0.0, hgm ? gm[k] : 0.0, tdt, rth, vbc, &e[k], &y[k])
   TH_NODE(0, vbc, n > 1 ? v[1] : vbc);
   NS_PRAGMA_SIMD
   for (int k = 1; k < n - 1; k++) TH_NODE(k, v[k - 1], v[k + 1]);
@@ -296,8 +323,8 @@ th_prep(const int hgd, const int hsrc, int n, const double *restrict v,
  * the G division chains overlap, then back substitution. Per fibre the arithmetic is exactly
  * that of a lone sweep: results do not depend on the grouping or the thread count. */
 static inline __attribute__((always_inline)) ptrdiff_t
-thomas_group(const int G, const CableOp *op, const double *src, double dt, double theta,
-             int f0, double *v, double *ws) {
+thomas_group(const int G, const CableOp *op, const double *src, const double *gmem,
+             double dt, double theta, int f0, double *v, double *ws) {
   const int n = op->n;
   const ptrdiff_t ld = op->ld, ldf = op->ldf, nfl = (ptrdiff_t)op->nf * ld;
   const double vbc = op->v_bc, tdt = theta * dt, rth = 1.0 / theta;
@@ -306,15 +333,22 @@ thomas_group(const int G, const CableOp *op, const double *src, double dt, doubl
   for (int j = 0; j < G; j++) {
     const ptrdiff_t r = (ptrdiff_t)(f0 + j) * ld;
     const double *ic = op->invc + r, *gd = op->gd ? op->gd + r : NULL, *s = src ? src + r : NULL;
+    const double *gm = gmem ? gmem + r : NULL;
     g[j] = op->gf + (ptrdiff_t)(f0 + j) * ldf;
     vv[j] = v + r; e[j] = ws + r; y[j] = ws + nfl + r;
     ep[j] = yp[j] = 0.0;
-    switch ((gd != NULL) * 2 + (s != NULL)) {
-      case 0: th_prep(0, 0, n, vv[j], g[j], ic, gd, s, tdt, rth, vbc, e[j], y[j]); break;
-      case 1: th_prep(0, 1, n, vv[j], g[j], ic, gd, s, tdt, rth, vbc, e[j], y[j]); break;
-      case 2: th_prep(1, 0, n, vv[j], g[j], ic, gd, s, tdt, rth, vbc, e[j], y[j]); break;
-      default: th_prep(1, 1, n, vv[j], g[j], ic, gd, s, tdt, rth, vbc, e[j], y[j]); break;
+#define TH_PREP(A, B, C) th_prep(A, B, C, n, vv[j], g[j], ic, gd, s, gm, tdt, rth, vbc, e[j], y[j])
+    switch ((gm != NULL) * 4 + (gd != NULL) * 2 + (s != NULL)) {
+      case 0: TH_PREP(0, 0, 0); break;
+      case 1: TH_PREP(0, 1, 0); break;
+      case 2: TH_PREP(1, 0, 0); break;
+      case 3: TH_PREP(1, 1, 0); break;
+      case 4: TH_PREP(0, 0, 1); break;
+      case 5: TH_PREP(0, 1, 1); break;
+      case 6: TH_PREP(1, 0, 1); break;
+      default: TH_PREP(1, 1, 1); break;
     }
+#undef TH_PREP
   }
   for (int k = 0; k < n; k++)
     for (int j = 0; j < G; j++) {
@@ -337,15 +371,15 @@ thomas_group(const int G, const CableOp *op, const double *src, double dt, doubl
   return bad;
 }
 
-static ptrdiff_t thomas_fibres(const CableOp *op, const double *src, double dt, double theta,
-                               int f0, int f1, double *v, double *ws) {
+static ptrdiff_t thomas_fibres(const CableOp *op, const double *src, const double *gmem,
+                               double dt, double theta, int f0, int f1, double *v, double *ws) {
   ptrdiff_t bad = 0;
   for (int f = f0; f < f1; f += TH_GRP) {
     switch (f1 - f < TH_GRP ? f1 - f : TH_GRP) {
-      case 1: bad += thomas_group(1, op, src, dt, theta, f, v, ws); break;
-      case 2: bad += thomas_group(2, op, src, dt, theta, f, v, ws); break;
-      case 3: bad += thomas_group(3, op, src, dt, theta, f, v, ws); break;
-      default: bad += thomas_group(4, op, src, dt, theta, f, v, ws); break;
+      case 1: bad += thomas_group(1, op, src, gmem, dt, theta, f, v, ws); break;
+      case 2: bad += thomas_group(2, op, src, gmem, dt, theta, f, v, ws); break;
+      case 3: bad += thomas_group(3, op, src, gmem, dt, theta, f, v, ws); break;
+      default: bad += thomas_group(4, op, src, gmem, dt, theta, f, v, ws); break;
     }
   }
   return bad;
@@ -394,8 +428,8 @@ static inline __attribute__((always_inline)) void chol_solve(const int m,
  *   y_k = P_k^-1 (r_k/theta + K_k y_{k-1}),   E_k = P_k^-1 K_{k+1}
  * with K X = g o X - alpha g (g^T X) (diag + rank 1); back: dV_k = y_k + E_k dV_{k+1}. */
 static inline __attribute__((always_inline)) ptrdiff_t
-block_thomas_m(const int m, const CableOp *op, const double *src, double dt, double theta,
-               double *v, double *restrict ws) {
+block_thomas_m(const int m, const CableOp *op, const double *src, const double *gmem,
+               double dt, double theta, double *v, double *restrict ws) {
   const int n = op->n;
   const ptrdiff_t ld = op->ld, ldf = op->ldf, mm = (ptrdiff_t)m * m;
   const double vbc = op->v_bc, tdt = theta * dt, rth = 1.0 / theta;
@@ -430,7 +464,9 @@ block_thomas_m(const int m, const CableOp *op, const double *src, double dt, dou
     for (int i = 0; i < m; i++) {
       const ptrdiff_t o = (ptrdiff_t)i * ld + k;
       for (int j = 0; j <= i; j++) P[i * m + j] = -(ak * gl[i] * gl[j]) - aq * gr[i] * gr[j];
-      P[i * m + i] += 1.0 / (tdt * ic[o]) + gl[i] + gr[i] + (gd ? gd[o] : 0.0);
+      /* + 0.0 leaves the sum's bits unchanged: the plain path is the same arithmetic */
+      P[i * m + i] += 1.0 / (tdt * ic[o]) + gl[i] + gr[i] + (gd ? gd[o] : 0.0) +
+                      (gmem ? gmem[o] : 0.0);
     }
     if (k > 0) { /* - K_k E_{k-1} (symmetric: lower triangle), + K_k y_{k-1} */
       const double *restrict Ep = E + (ptrdiff_t)(k - 1) * mm, *restrict yp = y - m;
@@ -476,15 +512,15 @@ block_thomas_m(const int m, const CableOp *op, const double *src, double dt, dou
   return bad;
 }
 
-static ptrdiff_t block_thomas(const CableOp *op, const double *src, double dt, double theta,
-                              double *v, double *ws) {
+static ptrdiff_t block_thomas(const CableOp *op, const double *src, const double *gmem,
+                              double dt, double theta, double *v, double *ws) {
   switch (op->nf) { /* same arithmetic for every m, unrolled for the usual bundle sizes */
-    case 1: return block_thomas_m(1, op, src, dt, theta, v, ws);
-    case 2: return block_thomas_m(2, op, src, dt, theta, v, ws);
-    case 3: return block_thomas_m(3, op, src, dt, theta, v, ws);
-    case 4: return block_thomas_m(4, op, src, dt, theta, v, ws);
-    case 7: return block_thomas_m(7, op, src, dt, theta, v, ws);
-    default: return block_thomas_m(op->nf, op, src, dt, theta, v, ws);
+    case 1: return block_thomas_m(1, op, src, gmem, dt, theta, v, ws);
+    case 2: return block_thomas_m(2, op, src, gmem, dt, theta, v, ws);
+    case 3: return block_thomas_m(3, op, src, gmem, dt, theta, v, ws);
+    case 4: return block_thomas_m(4, op, src, gmem, dt, theta, v, ws);
+    case 7: return block_thomas_m(7, op, src, gmem, dt, theta, v, ws);
+    default: return block_thomas_m(op->nf, op, src, gmem, dt, theta, v, ws);
   }
 }
 
@@ -494,16 +530,22 @@ ptrdiff_t cable_theta_ws_len(const CableOp *op) {
   return n * m * m + n * m + m * m + 7 * m;
 }
 
-ptrdiff_t cable_kernel_theta(const CableOp *op, const double *src, double dt, double theta,
-                             double *v, double *ws) {
-  if (op->alpha) return block_thomas(op, src, dt, theta, v, ws);
+ptrdiff_t cable_kernel_theta_lin(const CableOp *op, const double *src, const double *gmem,
+                                 double dt, double theta, double *v, double *ws) {
+  if (op->alpha) return block_thomas(op, src, gmem, dt, theta, v, ws);
   const int nf = op->nf;
   if ((ptrdiff_t)nf * op->n < CABLE_PAR_MIN || nf < 2)
-    return thomas_fibres(op, src, dt, theta, 0, nf, v, ws);
+    return thomas_fibres(op, src, gmem, dt, theta, 0, nf, v, ws);
   ptrdiff_t bad = 0;
   /* one contiguous block of fibres per item; per fibre the sweep is grouping-independent */
-#pragma omp parallel for default(none) schedule(static) shared(op, src, dt, theta, v, ws, nf) \
-    reduction(+ : bad)
-  for (int f = 0; f < nf; f += 2) bad += thomas_fibres(op, src, dt, theta, f, f + 2 < nf ? f + 2 : nf, v, ws);
+#pragma omp parallel for default(none) schedule(static) \
+    shared(op, src, gmem, dt, theta, v, ws, nf) reduction(+ : bad)
+  for (int f = 0; f < nf; f += 2)
+    bad += thomas_fibres(op, src, gmem, dt, theta, f, f + 2 < nf ? f + 2 : nf, v, ws);
   return bad;
+}
+
+ptrdiff_t cable_kernel_theta(const CableOp *op, const double *src, double dt, double theta,
+                             double *v, double *ws) {
+  return cable_kernel_theta_lin(op, src, NULL, dt, theta, v, ws);
 }

@@ -228,18 +228,31 @@ static int rkl2_step(Cable *c, double *v, const double *src, double dt, int s) {
   return nbad ? NS_ERR_NUMERIC : NS_OK;
 }
 
+static int theta_step(Cable *c, double *v, const double *src, const double *gmem,
+                      double dt_ms, CableMethod m, CableStepInfo *info, NsError *err) {
+  const double theta = m == CABLE_CN ? 0.5 : 1.0;
+  int st = cable_kernel_theta_lin(&c->op, src, gmem, dt_ms, theta, v, c->ws_theta)
+               ? NS_ERR_NUMERIC : NS_OK;
+  if (info) *info = (CableStepInfo){m, 1, c->dt_expl, dt_ms};
+  if (st && err) snprintf(err->msg, sizeof err->msg, "cable: non-finite potential after a "
+                          "%.6g ms %s step", dt_ms, m == CABLE_CN ? "Crank-Nicolson" : "implicit");
+  return st;
+}
+
+int cable_step_lin(Cable *c, double *v, const double *src, const double *gmem, double dt_ms,
+                   CableMethod m, CableStepInfo *info, NsError *err) {
+  if (!gmem) return cable_step(c, v, src, dt_ms, m, info, err);
+  if (!(dt_ms > 0)) return bad(err, "time step must be > 0", 0, 0);
+  if (m != CABLE_IMPLICIT && m != CABLE_CN)
+    return bad(err, "a linearised membrane current needs the implicit or CN method", 0, 0);
+  return theta_step(c, v, src, gmem, dt_ms, m, info, err);
+}
+
 int cable_step(Cable *c, double *v, const double *src, double dt_ms, CableMethod m,
                CableStepInfo *info, NsError *err) {
   int st, s = 1;
   if (!(dt_ms > 0)) return bad(err, "time step must be > 0", 0, 0);
-  if (m == CABLE_IMPLICIT || m == CABLE_CN) {
-    const double theta = m == CABLE_CN ? 0.5 : 1.0;
-    st = cable_kernel_theta(&c->op, src, dt_ms, theta, v, c->ws_theta) ? NS_ERR_NUMERIC : NS_OK;
-    if (info) *info = (CableStepInfo){m, 1, c->dt_expl, dt_ms};
-    if (st && err) snprintf(err->msg, sizeof err->msg, "cable: non-finite potential after a "
-                            "%.6g ms %s step", dt_ms, m == CABLE_CN ? "Crank-Nicolson" : "implicit");
-    return st;
-  }
+  if (m == CABLE_IMPLICIT || m == CABLE_CN) return theta_step(c, v, src, NULL, dt_ms, m, info, err);
   if (m != CABLE_AUTO && m != CABLE_EXPLICIT && m != CABLE_RKL2)
     return bad(err, "unknown cable method", 0, 0);
   if (m == CABLE_EXPLICIT || (m == CABLE_AUTO && dt_ms <= c->dt_expl && !c->rkl2_stages)) {

@@ -1,7 +1,8 @@
 /* Cable bundle tests: ephaptic N+1 coupling (independence when off, charge, sign of the
  * response, grounded limit, stability), the implicit (block-tridiagonal) ephaptic steps,
  * harmonic-mean faces, stimulus profiles and pulses, patch-current gather, thread-count
- * invariance, conduction-velocity helper. */
+ * invariance, conduction-velocity helper, the linearised membrane coupling against the
+ * implicit passive membrane. */
 #include <math.h>
 #include <omp.h>
 #include <setjmp.h>
@@ -351,6 +352,19 @@ static void test_gather_and_threads(void **st) {
     for (ptrdiff_t p = ptr[i]; p < ptr[i + 1]; p++) s -= j[p] * ar[p];
     assert_true(s == src[o]);
   }
+  { /* the linearised gather: the same src bits, and sum g area per node */
+    double *src2 = cable_alloc_field(&c), *gs = cable_alloc_field(&c), *gp = malloc(np * sizeof *gp);
+    for (ptrdiff_t p = 0; p < np; p++) gp[p] = 0.01 * (p % 17);
+    cable_kernel_gather_lin(&c.op, ptr, ar, j, gp, is, src2, gs);
+    assert_memory_equal(src, src2, NF * c.ld * sizeof(double));
+    for (int i = 0; i < nn; i++) {
+      const ptrdiff_t o = (i / 3000) * c.ld + i % 3000;
+      double q = 0.0;
+      for (ptrdiff_t p = ptr[i]; p < ptr[i + 1]; p++) q += gp[p] * ar[p];
+      assert_true(q == gs[o]);
+    }
+    ns_free(src2); ns_free(gs); free(gp);
+  }
   double *v[2];
   for (int t = 0; t < 2; t++) { /* same run on 1 and 2 threads: bit-identical */
     omp_set_num_threads(t + 1);
@@ -397,6 +411,67 @@ static void test_gather_and_threads(void **st) {
   cable_destroy(&c);
 }
 
+
+/* A membrane current I = g (V - E) handed to the cable as the linearised coupling (src =
+ * -g area (V^n - E), gmem = g area) is the passive membrane the cable treats implicitly
+ * itself (gd, v_bc = E): the same linear system for backward Euler and Crank-Nicolson, so
+ * the same V to round-off; grounded (Thomas, serial and on 2 threads) and ephaptic (block
+ * Thomas), with the stimulus on, at 1e3 x the explicit limit (grounded) or 10 us (ephaptic). Without gmem cable_step_lin is
+ * cable_step bit for bit, and it refuses the explicit methods. */
+static void test_linearized_equals_passive(void **st) {
+  (void)st;
+  const int cases[3][3] = {{NF, N, 0}, {NF, N, 1}, {7, 1500, 0}}; /* nf, n, ephaptic */
+  for (int cs = 0; cs < 3; cs++) {
+    const int nf = cases[cs][0], n = cases[cs][1], eph = cases[cs][2];
+    Cable pa, ac;
+    make_bundle(&pa, nf, n, eph, 70.0, 1, 0);
+    make_bundle(&ac, nf, n, eph, 70.0, 0, 0);
+    CableStim sp_;
+    CableStimSpec sp;
+    NsError err;
+    stim_spec(&sp, 2);
+    assert_int_equal(cable_stim_create(&sp_, &pa, &sp, &err), NS_OK);
+    const ptrdiff_t nn = (ptrdiff_t)nf * pa.ld;
+    double *vp = cable_alloc_field(&pa), *vl = cable_alloc_field(&pa), *is = cable_alloc_field(&pa);
+    double *src = cable_alloc_field(&pa), *gmem = cable_alloc_field(&pa), *v0 = cable_alloc_field(&pa);
+    for (ptrdiff_t i = 0; i < nn; i++) gmem[i] = pa.gd[i];
+    const double dt = eph ? 0.01 : 1e3 * pa.dt_expl;
+    for (int m = 0; m < 2; m++) {
+      const CableMethod me = m ? CABLE_CN : CABLE_IMPLICIT;
+      cable_fill_rest(&pa, vp, pa.op.v_bc - 5.0);
+      cable_fill_rest(&pa, vl, pa.op.v_bc - 5.0);
+      double worst = 0.0, range = 0.0;
+      for (int t = 0; t < 60; t++) {
+        if (cs == 2) omp_set_num_threads(1 + t % 2);
+        const int on = cable_stim_fill(&pa, &sp_, 1, t * dt, dt, is);
+        for (ptrdiff_t i = 0; i < nn; i++)
+          src[i] = (on ? is[i] : 0.0) - gmem[i] * (vl[i] - ac.op.v_bc);
+        assert_int_equal(cable_step(&pa, vp, on ? is : NULL, dt, me, NULL, &err), NS_OK);
+        assert_int_equal(cable_step_lin(&ac, vl, src, gmem, dt, me, NULL, &err), NS_OK);
+        for (ptrdiff_t i = 0; i < nn; i++) {
+          worst = fmax(worst, fabs(vl[i] - vp[i]));
+          range = fmax(range, fabs(vp[i] - pa.op.v_bc));
+        }
+      }
+      printf("linearised g(V - E) vs passive gd, %s %d x %d, %s, dt %.3g ms: max |dV| %.2e mV "
+             "(|V - E| up to %.3g mV)\n", eph ? "ephaptic" : "grounded", nf, n,
+             m ? "CN" : "BE", dt, worst, range);
+      assert_true(range > 4.0 && worst < 1e-12 * range * 60);
+    }
+    /* gmem = NULL: exactly cable_step; explicit methods refused */
+    for (ptrdiff_t i = 0; i < nn; i++) v0[i] = vl[i];
+    assert_int_equal(cable_step(&ac, vl, src, dt, CABLE_CN, NULL, &err), NS_OK);
+    assert_int_equal(cable_step_lin(&ac, v0, src, NULL, dt, CABLE_CN, NULL, &err), NS_OK);
+    assert_memory_equal(vl, v0, (size_t)nn * sizeof(double));
+    assert_int_equal(cable_step_lin(&ac, v0, src, gmem, dt, CABLE_RKL2, NULL, &err), NS_ERR_INPUT);
+    ns_free(vp); ns_free(vl); ns_free(is); ns_free(src); ns_free(gmem); ns_free(v0);
+    cable_stim_destroy(&sp_);
+    cable_destroy(&pa);
+    cable_destroy(&ac);
+  }
+  omp_set_num_threads(1);
+}
+
 static void test_conduction_velocity(void **st) {
   (void)st;
   const int n = 600, nt = 601;
@@ -437,7 +512,7 @@ int main(void) {
       cmocka_unit_test(test_ephaptic_grounded_limit),  cmocka_unit_test(test_ephaptic_stability),
       cmocka_unit_test(test_harmonic_faces),           cmocka_unit_test(test_stimulus),
       cmocka_unit_test(test_gather_and_threads),       cmocka_unit_test(test_conduction_velocity),
-      cmocka_unit_test(test_ephaptic_implicit),
+      cmocka_unit_test(test_ephaptic_implicit),        cmocka_unit_test(test_linearized_equals_passive),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -123,6 +123,15 @@ void cable_rkl2_coeffs(int s, int j, double *mu, double *nu, double *mut, double
  * NS_ERR_NUMERIC also when a non-finite value appears. */
 int cable_step(Cable *c, double *v, const double *src, double dt_ms, CableMethod m,
                CableStepInfo *info, NsError *err);
+/* Semi-implicit membrane coupling: as cable_step, with the ionic current at the new potential
+ * taken as I^n + G (V - V^n) (src = I_stim - I^n as always, gmem nf*ld mS the node's dI/dV x
+ * area at the step's gates, NULL = plain cable_step), theta-weighted like the diffusion.
+ * CABLE_IMPLICIT: backward Euler in both (first order, L-stable); CABLE_CN: the trapezoidal
+ * rule in both, second order when the gates are staggered half a step from V (Hines 1984,
+ * NEURON's secondorder: the driver's RL gates advanced at V^n are the midpoint gates).
+ * Other methods: NS_ERR_INPUT (an explicit step has no place for the implicit term). */
+int cable_step_lin(Cable *c, double *v, const double *src, const double *gmem, double dt_ms,
+                   CableMethod m, CableStepInfo *info, NsError *err);
 
 /* One line for the start-up report: limit, where, the step's method and stage count. */
 void cable_report(const Cable *c, double dt_ms, char *buf, size_t len);
@@ -194,6 +203,12 @@ ptrdiff_t cable_halo_len(const CableOp *op);
 ptrdiff_t cable_kernel_theta(const CableOp *op, const double *src, double dt, double theta,
                              double *v, double *ws);
 ptrdiff_t cable_theta_ws_len(const CableOp *op);
+/* The same with the membrane current linearised about the step start (semi-implicit
+ * coupling): gmem (nf*ld mS, >= 0, NULL = none) is the node's dI_ion/dV x area, added to the
+ * diagonal only: (C/(theta dt) + A + diag gmem) dV = r(V)/theta. With gmem = NULL it is
+ * cable_kernel_theta, bit for bit. */
+ptrdiff_t cable_kernel_theta_lin(const CableOp *op, const double *src, const double *gmem,
+                                 double dt, double theta, double *v, double *ws);
 /* my0 = M(y0), y1 = y0 + mut1_dt my0: RKL2 stage 1. */
 ptrdiff_t cable_kernel_rkl2_first(const CableOp *op, const double *src, double mut1_dt,
                                   const double *y0, double *my0, double *y1);
@@ -208,3 +223,10 @@ ptrdiff_t cable_kernel_rkl2_stage(const CableOp *op, const double *src, double m
 void cable_kernel_gather(const CableOp *op, const ptrdiff_t *slice_start,
                          const double *area_cm2, const double *j_uA_cm2,
                          const double *i_stim, double *src);
+/* The same, and g_node_mS[f*ld+k] = sum_p g_mS_cm2[p] area_cm2[p] (the patches' dI/dV at
+ * frozen gates, for the linearised coupling) in the same pass; src bit-identical to the
+ * plain gather. */
+void cable_kernel_gather_lin(const CableOp *op, const ptrdiff_t *slice_start,
+                             const double *area_cm2, const double *j_uA_cm2,
+                             const double *g_mS_cm2, const double *i_stim, double *src,
+                             double *g_node_mS);
