@@ -1,6 +1,6 @@
 /* Membrane kernels: voltage clamp vs the analytic gate solution, removable singularities,
  * gate bounds, problem counting, CLS bit-identity, strain law (physics.md f item 11), fast vs
- * strict agreement. Textbook HH rates are re-implemented here, independently of the kernel. */
+ * strict agreement, G = dI/dV against finite differences. Textbook HH rates are re-implemented here, independently of the kernel. */
 #include <float.h>
 #include <math.h>
 #include <setjmp.h>
@@ -268,6 +268,57 @@ static void test_fast_vs_strict(void **st) {
   }
 }
 
+
+/* G, the conductance the linearised membrane-cable coupling puts on the cable diagonal, is
+ * dI/dV at the gates the step just produced: central differences of I at V +- 1e-3 mV with
+ * those gates frozen (a dt = 0 call) agree to round-off, for both gate schemes, both kernels,
+ * intact and CLS patches, strained (strict kernels with law exponent 2, fast ones with 2.5
+ * and the K shift on). At frozen gates I
+ * is linear in V, so the difference quotient has no truncation error: the tolerance is the
+ * cancellation in I(V+h) - I(V-h), 64 ulp of the current's term magnitudes over 2h. */
+static void test_conductance_vs_finite_differences(void **st) {
+  (void)st;
+  ptrdiff_t (*ks[4])(MEMBRANE_KERNEL_ARGS) = {membrane_step_rl, membrane_step_fe,
+                                              membrane_step_rl_fast, membrane_step_fe_fast};
+  const double h = 1e-3;
+  for (int c = 0; c < 8; ++c) {
+    MembraneParams p = params();
+    p.eps_max = 0.1;
+    p.strain_exp = c & 4 ? 2.5 : 2.0;
+    p.k_shift = (c & 4) != 0;
+    membrane_params_update(&p);
+    Arr a;
+    arr_fill(&a, 2003, 101 + c, -100.0, 60.0);
+    int cls = c & 1;
+    ptrdiff_t (*k)(MEMBRANE_KERNEL_ARGS) = ks[(c >> 1) & 3];
+    const double dt = (c >> 1) & 1 ? 0.005 : 0.05; /* FE: small enough to keep gates in [0, 1] */
+    assert_int_equal(k(&p, a.n, dt, a.V, a.m, a.h, a.nk, cls ? a.ml : NULL, cls ? a.hl : NULL,
+                       a.gNa, a.gK, a.gL, a.ac, a.eps, a.epl, a.I, a.G), 0);
+    double worst = 0.0;
+    for (ptrdiff_t i = 0; i < a.n; ++i) {
+      double Ipm[2], Gx;
+      for (int sgn = 0; sgn < 2; ++sgn) {
+        double V = a.V[i] + (sgn ? -h : h), m = a.m[i], hh = a.h[i], nk = a.nk[i];
+        double ml = a.ml[i], hl = a.hl[i];
+        k(&p, 1, 0.0, &V, &m, &hh, &nk, cls ? &ml : NULL, cls ? &hl : NULL, &a.gNa[i], &a.gK[i],
+          &a.gL[i], &a.ac[i], &a.eps[i], &a.epl[i], &Ipm[sgn], &Gx);
+      }
+      const double fd = (Ipm[0] - Ipm[1]) / (2 * h);
+      const double sc = a.gNa[i] * (fabs(a.V[i]) + 50) + a.gK[i] * (fabs(a.V[i]) + 77) +
+                        a.gL[i] * (fabs(a.V[i]) + 55);
+      const double err = fabs(fd - a.G[i]), tol = 64 * DBL_EPSILON * sc / (2 * h);
+      assert_true(a.G[i] >= a.gL[i]); /* conductances are non-negative */
+      if (!(err <= tol)) fail_msg("case %d patch %td: G %.17g vs FD %.17g (tol %.2e)", c, i,
+                                  a.G[i], fd, tol);
+      worst = fmax(worst, err / tol);
+    }
+    printf("G vs central differences, case %d (%s, %s): worst |G - FD| = %.2f of the tolerance\n",
+           c, (const char *[]){"rl", "fe", "rl fast", "fe fast"}[(c >> 1) & 3],
+           cls ? "CLS" : "intact", worst);
+    arr_free(&a);
+  }
+}
+
 /* Module level: state allocation, steady state at rest (zero current), the series internode. */
 static void test_state_and_myelin(void **st) {
   (void)st;
@@ -314,6 +365,7 @@ int main(void) {
       cmocka_unit_test(test_voltage_clamp),      cmocka_unit_test(test_singularities),
       cmocka_unit_test(test_gate_bounds_and_counts), cmocka_unit_test(test_cls_bit_identical),
       cmocka_unit_test(test_strain_law),         cmocka_unit_test(test_fast_vs_strict),
+      cmocka_unit_test(test_conductance_vs_finite_differences),
       cmocka_unit_test(test_state_and_myelin),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
