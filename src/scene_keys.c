@@ -245,6 +245,11 @@ static const NsKey KEYS[] = {
      "", "gates: Rush-Larsen, forward Euler, or the Strang-split second-order variant"},
     {"numerics", "fast_kernels", NS_KEY_BOOL, OFF(numerics.fast_kernels), "true", 0, 1, NULL, "",
      "use the fast-math (vectorised exp) membrane kernel; false = strict IEEE twin"},
+    {"numerics", "current_coupling", NS_KEY_ENUM, OFF(numerics.current_coupling), "explicit", 0,
+     0, "explicit|linearized", "",
+     "ionic current in the cable step: explicit = frozen at the step start (first order); "
+     "linearized = I + dI/dV (V_new - V) inside the implicit solve (needs cable.method = "
+     "implicit or cn; with cn second order, the Hines/NEURON Crank-Nicolson scheme)"},
 
     {"output", "probe_interval_ms", NS_KEY_DOUBLE, OFF(output.probe_interval_ms), "0.05", 1e-6,
      1e6, NULL, "ms", "sampling interval of probe time series"},

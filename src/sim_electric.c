@@ -1,8 +1,15 @@
 /* The electrical side of a scene: membrane patches (HH with strain-dependent channels) on
  * every cut cell, one cable per fibre along z, the stimulus, probes, spikes and conduction
  * velocity. Operator splitting per membrane step dt: gates and ionic currents at frozen V
- * (membrane kernel), then the cable advances V over dt with the currents frozen (explicit or
- * RKL2). Patches of one slice share the slice's V (the cross-section is isopotential: its
+ * (membrane kernel), then the cable advances V over dt with the currents frozen (explicit,
+ * RKL2 or implicit), or, with numerics.current_coupling = linearized, with the current
+ * linearised about the step start, I^n + G (V - V^n), G = dI/dV at the new gates (patch
+ * conductance x area per node on the implicit diagonal). I is linear in V at frozen gates,
+ * so that is exact for the step's gates: the only splitting left is that the gates see V^n.
+ * With rl gates read as staggered (gates advanced at V^n are the gates of t^n + dt/2, Hines
+ * 1984) and the cn cable, the current is then the midpoint current: second order, NEURON's
+ * secondorder scheme; with implicit (backward Euler) first order like the explicit current,
+ * but with a smaller constant. Patches of one slice share the slice's V (the cross-section is isopotential: its
  * radial time constant is nanoseconds, DESIGN §2); each keeps its own gates and strain. */
 #include "sim_electric.h"
 
@@ -24,12 +31,13 @@ struct Elec {
   MembraneParams mp;
   MembraneState ms;
   MembraneGates scheme;
-  int fast, method, nz;
+  int fast, method, nz, linearized;
   Cable cable;
   CableStim stim;
   int have_stim;
   double dt, alpha_mV2, t_end;
   double *v, *src, *istim, *cap0; /* nf*ld */
+  double *gnode;                  /* nf*ld: sum of patch dI/dV x area (linearized only) */
   double *v_patch, *area_cm2;     /* per patch */
   double *ac_target, trauma_strain; /* per patch: AC once traumatised; the strain that does it */
   int nprobe, *probe_fibre, *probe_node, nsamp, cap;
@@ -295,6 +303,7 @@ int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
   e->scheme = (MembraneGates)s->numerics.gate_scheme;
   e->fast = s->numerics.fast_kernels;
   e->method = s->cable.method;
+  e->linearized = s->numerics.current_coupling == NS_COUPLING_LINEARIZED;
   membrane_params_from_scene(&e->mp, s);
   e->alpha_mV2 = e->mp.alpha_per_mV2;
   ptrdiff_t np = g->patches.n;
@@ -317,6 +326,7 @@ int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
   e->v = ns_alloc_double(nn), e->src = ns_alloc_double(nn);
   e->istim = ns_alloc_double(nn), e->cap0 = ns_alloc_double(nn);
   if (!e->v || !e->src || !e->istim || !e->cap0) return NS_ERR_MEMORY;
+  if (e->linearized && !(e->gnode = ns_alloc_double(nn))) return NS_ERR_MEMORY;
   memcpy(e->cap0, e->cable.cap, (size_t)nn * sizeof(double));
   /* Each node starts at the resting potential of its own slice's membrane. */
   for (int f = 0; f < e->cable.nf; f++)
@@ -343,7 +353,7 @@ void elec_destroy(Elec *e) {
   membrane_state_destroy(&e->ms);
   cable_destroy(&e->cable);
   if (e->have_stim) cable_stim_destroy(&e->stim);
-  ns_free(e->v), ns_free(e->src), ns_free(e->istim), ns_free(e->cap0);
+  ns_free(e->v), ns_free(e->src), ns_free(e->istim), ns_free(e->cap0), ns_free(e->gnode);
   ns_free(e->v_patch), ns_free(e->area_cm2), ns_free(e->ac_target);
   free(e->probe_fibre), free(e->probe_node), free(e->samples), free(e->v_prev);
   free(e->spk), free(e->spike_times), free(e->cv);
@@ -397,15 +407,21 @@ int elec_step(Elec *e, double t, NsTimers *tm, NsError *err) {
   if (bad) return membrane_trouble(e, t, err);
   ns_timer_start(tm, tcab);
   int on = e->have_stim && cable_stim_fill(&e->cable, &e->stim, 1, t, e->dt, e->istim);
-  cable_kernel_gather(&e->cable.op, p->slice_start, e->area_cm2, e->ms.I, on ? e->istim : NULL,
-                      e->src);
+  if (e->linearized)
+    cable_kernel_gather_lin(&e->cable.op, p->slice_start, e->area_cm2, e->ms.I, e->ms.G,
+                            on ? e->istim : NULL, e->src, e->gnode);
+  else
+    cable_kernel_gather(&e->cable.op, p->slice_start, e->area_cm2, e->ms.I,
+                        on ? e->istim : NULL, e->src);
   if (e->alpha_mV2 > 0) { /* C(V) frozen at the step start (charge form to O(alpha dV^2)) */
     ptrdiff_t nn = (ptrdiff_t)e->cable.nf * ld;
     for (ptrdiff_t i = 0; i < nn; i++)
       e->cable.invc[i] = 1.0 / (e->cap0[i] * (1.0 + e->alpha_mV2 * e->v[i] * e->v[i]));
   }
   CableStepInfo info;
-  int rc = cable_step(&e->cable, e->v, e->src, e->dt, (CableMethod)e->method, &info, err);
+  /* gnode is NULL unless linearized: then cable_step_lin is cable_step */
+  int rc = cable_step_lin(&e->cable, e->v, e->src, e->gnode, e->dt, (CableMethod)e->method,
+                          &info, err);
   ns_timer_stop(tm, tcab);
   if (rc) {
     char m[NS_ERR_MAX];
@@ -564,10 +580,15 @@ void elec_describe(FILE *out, const Scene *s, const Geometry *g) {
           g->patches.n, c->nf, c->n, (const char *[]){"Rush-Larsen", "forward Euler", "Strang RL2"}[e->scheme],
           e->fast ? " (fast kernel)" : "");
   fprintf(out, "  membrane step dt = %.6g ms; C/g limit with every channel open 2C/(gNa+gK+gL) "
-          "= %.4g ms%s\n", dt, dt_mem, dt > dt_mem ? "  (WARNING: dt above it; V may oscillate)" : "");
+          "= %.4g ms%s\n", dt, dt_mem, dt > dt_mem && !e->linearized ? "  (WARNING: dt above it; V may oscillate)" : "");
   fprintf(out, "  cable explicit limit %.4g ms (at fibre #%d slice %d); %s%s\n", c->dt_expl,
           c->crit_fibre + 1, c->crit_node, mname[shown],
           method == CABLE_EXPLICIT && dt > c->dt_expl ? ": dt is above the limit, the run is refused" : "");
+  if (e->linearized)
+    fprintf(out, "  ionic current linearised in the %s solve (G = dI/dV on the diagonal)%s\n",
+            method == CABLE_CN ? "Crank-Nicolson" : "backward-Euler",
+            method == CABLE_CN && e->scheme != MEMBRANE_GATES_FE
+                ? ": second order (staggered gates)" : ": first order");
   if (stages > 1)
     fprintf(out, "  RKL2: %d stages per membrane step (bound dt_expl (s^2+s-2)/4 = %.4g ms)\n",
             stages, c->dt_expl * (stages * (double)stages + stages - 2) / 4);

@@ -1,6 +1,7 @@
 /* Electrical-only scenes end to end (geometry + membrane + cable + stimulus + probes):
  * the default bundle, the squid axon's conduction velocity, sqrt(d) scaling, strain-shifted
- * rest, and a step above the explicit limit refused. */
+ * rest, a step above the explicit limit refused, and the convergence order of the linearised
+ * membrane-cable coupling. */
 #include "ns_test.h"
 
 #include <stdlib.h>
@@ -8,6 +9,7 @@
 #include <unistd.h>
 
 #include "../src/sim.h"
+#include "../src/sim_electric.h"
 #include "nervesim/common.h"
 #include "nervesim/geometry.h"
 
@@ -148,6 +150,95 @@ static void test_explicit_step_above_limit_refused(void **st) {
   assert_non_null(strstr(b.err.msg, "fibre"));
 }
 
+
+/* Linearised (semi-implicit) coupling, through elec_step on a one-fibre bundle (80 slices of
+ * HH patches, the 40 uA/cm^2 stimulus at 0.2 ms for 1 ms, an action potential peaking inside
+ * the 3 ms run): V of every patch every 40 us at dt = 10, 5, 2.5 us against cn + linearized
+ * at 0.625 us. Backward Euler linearised must converge at order 1 and Crank-Nicolson
+ * linearised (rl gates read as staggered half a step, Hines) at order 2. Tolerances from the
+ * orders: the plain fine reference carries (h_ref/h)^p of each error, which biases p2 by at
+ * most log2((1 - 1/16)/(1 - 1/256)) = -0.09 for CN at 2.5 us; so |p - 1| <= 0.15 and
+ * |p - 2| <= 0.25 leave room for that and the pre-asymptotic rest. */
+enum { LIN_SAMPLE_STRIDE_NS = 40000 };
+static double *lin_run(const char *method, const char *coupling, double dt_us, int *nsamp,
+                       ptrdiff_t *np) {
+  char sdt[64], smeth[64], scpl[64];
+  snprintf(sdt, sizeof sdt, "numerics.dt_us=%g", dt_us);
+  snprintf(smeth, sizeof smeth, "cable.method=%s", method);
+  snprintf(scpl, sizeof scpl, "numerics.current_coupling=%s", coupling);
+  const char *sets[] = {"bundle.rows=1", "bundle.cols=1", "stimulus.fibre=1", "stimulus.start_ms=0.2",
+                        "scene.t_end_ms=3", sdt, smeth, scpl};
+  NsError err = {{0}};
+  Scene s;
+  scene_defaults(&s);
+  if (scene_load_file(&s, "scenes/bundle_electrical.ini", &err)) fail_msg("%s", err.msg);
+  for (size_t i = 0; i < sizeof sets / sizeof *sets; i++)
+    if (scene_set(&s, sets[i], &err)) fail_msg("%s", err.msg);
+  if (scene_validate(&s, &err)) fail_msg("%s", err.msg);
+  Geometry g;
+  if (geometry_create(&g, &s, &err)) fail_msg("%s", err.msg);
+  Elec *e = NULL;
+  if (elec_check(&s, &g, &err) || elec_create(&e, &s, &g, &err)) fail_msg("%s", err.msg);
+  const long nst = lround(3.0e3 / dt_us), stride = lround(LIN_SAMPLE_STRIDE_NS * 1e-3 / dt_us);
+  *np = g.patches.n;
+  *nsamp = (int)(nst / stride);
+  double *tr = malloc((size_t)*nsamp * (size_t)*np * sizeof *tr);
+  assert_non_null(tr);
+  NsTimers tm = {0};
+  for (long k = 0; k < nst; k++) {
+    if (elec_step(e, k * dt_us * 1e-3, &tm, &err)) fail_msg("%s", err.msg);
+    if ((k + 1) % stride == 0)
+      memcpy(tr + ((k + 1) / stride - 1) * *np, elec_patch_voltage(e), (size_t)*np * sizeof *tr);
+  }
+  elec_destroy(e);
+  geometry_destroy(&g);
+  return tr;
+}
+
+static double lin_err(const double *a, const double *b, size_t n) {
+  double m = 0.0;
+  for (size_t i = 0; i < n; i++) m = fmax(m, fabs(a[i] - b[i]));
+  return m;
+}
+
+static void test_linearized_coupling_order(void **st) {
+  (void)st;
+  int ns;
+  ptrdiff_t np;
+  double *ref = lin_run("cn", "linearized", 0.625, &ns, &np);
+  double vmax = -1e9;
+  for (size_t i = 0; i < (size_t)ns * np; i++) vmax = fmax(vmax, ref[i]);
+  assert_true(vmax > 20.0); /* the action potential is inside the window */
+  static const char *meth[2] = {"implicit", "cn"};
+  const double dts[3] = {10.0, 5.0, 2.5};
+  double e[2][3], ex = 0;
+  for (int m = 0; m < 2; m++) {
+    for (int i = 0; i < 3; i++) {
+      int n2;
+      ptrdiff_t np2;
+      double *v = lin_run(meth[m], "linearized", dts[i], &n2, &np2);
+      assert_int_equal(n2, ns);
+      e[m][i] = lin_err(v, ref, (size_t)ns * np);
+      free(v);
+    }
+    const double p1 = log2(e[m][0] / e[m][1]), p2 = log2(e[m][1] / e[m][2]), want = m + 1.0;
+    printf("linearized %-8s: L-inf %.4e %.4e %.4e mV at dt = 10/5/2.5 us, order %.3f %.3f "
+           "(expected %.0f)\n", meth[m], e[m][0], e[m][1], e[m][2], p1, p2, want);
+    const double tol = m ? 0.25 : 0.15;
+    assert_true(fabs(p1 - want) <= tol && fabs(p2 - want) <= tol);
+  }
+  {
+    int n2;
+    ptrdiff_t np2;
+    double *v = lin_run("implicit", "explicit", 10.0, &n2, &np2);
+    ex = lin_err(v, ref, (size_t)ns * np);
+    free(v);
+  }
+  printf("explicit current, implicit cable, dt = 10 us: L-inf %.4e mV\n", ex);
+  assert_true(e[1][0] < 0.1 * ex); /* the point of it: CN linearised is far more accurate */
+  free(ref);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_default_bundle_fibre3_fires_alone),
@@ -156,6 +247,7 @@ int main(void) {
       cmocka_unit_test(test_prescribed_strain_moves_rest),
       cmocka_unit_test(test_trauma_fraction_by_strain),
       cmocka_unit_test(test_explicit_step_above_limit_refused),
+      cmocka_unit_test(test_linearized_coupling_order),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
