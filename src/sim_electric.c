@@ -8,9 +8,10 @@
  * so that is exact for the step's gates: the only splitting left is that the gates see V^n.
  * With rl gates read as staggered (gates advanced at V^n are the gates of t^n + dt/2, Hines
  * 1984) and the cn cable, the current is then the midpoint current: second order, NEURON's
- * secondorder scheme; with implicit (backward Euler) first order like the explicit current,
- * but with a smaller constant. Patches of one slice share the slice's V (the cross-section is isopotential: its
- * radial time constant is nanoseconds, DESIGN §2); each keeps its own gates and strain. */
+ * secondorder scheme; with implicit (backward Euler) it stays first order (measured: about
+ * the explicit current's error, perf/WORKPRECISION.md). Patches of one slice share the
+ * slice's V (the cross-section is isopotential: its radial time constant is nanoseconds,
+ * DESIGN §2); each keeps its own gates and strain. */
 #include "sim_electric.h"
 
 #include <math.h>
@@ -413,7 +414,9 @@ int elec_step(Elec *e, double t, NsTimers *tm, NsError *err) {
   else
     cable_kernel_gather(&e->cable.op, p->slice_start, e->area_cm2, e->ms.I,
                         on ? e->istim : NULL, e->src);
-  if (e->alpha_mV2 > 0) { /* C(V) frozen at the step start (charge form to O(alpha dV^2)) */
+  /* C(V) frozen at the step start (charge form to O(alpha dV^2)): a first-order term even in
+   * the second-order scheme, but alpha V dV ~ 1e-5 of C per step here, far below its error */
+  if (e->alpha_mV2 > 0) {
     ptrdiff_t nn = (ptrdiff_t)e->cable.nf * ld;
     for (ptrdiff_t i = 0; i < nn; i++)
       e->cable.invc[i] = 1.0 / (e->cap0[i] * (1.0 + e->alpha_mV2 * e->v[i] * e->v[i]));
@@ -580,7 +583,8 @@ void elec_describe(FILE *out, const Scene *s, const Geometry *g) {
           g->patches.n, c->nf, c->n, (const char *[]){"Rush-Larsen", "forward Euler", "Strang RL2"}[e->scheme],
           e->fast ? " (fast kernel)" : "");
   fprintf(out, "  membrane step dt = %.6g ms; C/g limit with every channel open 2C/(gNa+gK+gL) "
-          "= %.4g ms%s\n", dt, dt_mem, dt > dt_mem && !e->linearized ? "  (WARNING: dt above it; V may oscillate)" : "");
+          "= %.4g ms%s\n", dt, dt_mem,
+          dt > dt_mem && !e->linearized ? "  (WARNING: dt above it; V may oscillate)" : "");
   fprintf(out, "  cable explicit limit %.4g ms (at fibre #%d slice %d); %s%s\n", c->dt_expl,
           c->crit_fibre + 1, c->crit_node, mname[shown],
           method == CABLE_EXPLICIT && dt > c->dt_expl ? ": dt is above the limit, the run is refused" : "");
