@@ -2,10 +2,12 @@
 """Work-precision study of the electrical time-stepping knobs (tracker issue 6 item 3).
 
 Runs scenes/bundle_electrical.ini (and a strained and an AC = 1 variant) over a plan of
-numerics.dt_us x numerics.gate_scheme x cable.method (x numerics.fast_kernels) cases, compares
-the fibre #3 probe potential with a reference of the same scene (the Richardson extrapolation
-2 V(0.25 us) - V(0.5 us) of rl / Crank-Nicolson: every series is first order, measured), and
-writes
+numerics.dt_us x numerics.gate_scheme x cable.method x numerics.current_coupling
+(x numerics.fast_kernels) cases, compares the fibre #3 probe potential with a reference of the
+same scene (the Richardson extrapolation (4 V(0.625 us) - V(1.25 us)) / 3 of rl / Crank-Nicolson
+with the linearised current, which is second order, measured; the default scene also runs the
+previous reference, 2 V(0.25 us) - V(0.5 us) of the first-order rl / cn with the explicit
+current, as an independent check), and writes
 
   perf/workprecision.csv   one row per case: errors, wall time (median of the repeats), orders
   perf/wp_<scene>.png      log-log wall time vs L-infinity error, one curve per scheme/method
@@ -13,6 +15,14 @@ writes
 
 usage: workprecision.py [--bin build/nervesim] [--work build/wp] [--out perf]
                         [--repeats 3] [--single-above 10] [--scene NAME]... [--plan] [--no-run]
+                        [--legacy-from perf/workprecision_20261212.csv]
+
+The plan has two parts per scene: FOCUS (the current default's dt ladder, the linearised
+coupling, the references) is always run; LEGACY (the other knobs of the first study: fe, rl2,
+RKL2, strict kernels, rl / cn at small dt) is run too unless --legacy-from names the CSV of an
+earlier study, whose rows for those cases are then carried over as they are (errors against
+that study's reference, wall times and relative costs from its session; marked "carried" in
+the tables, dashed in the plots). `make workprecision` runs everything.
 
 Resumable: each case keeps its output build/wp/<scene>/<case>.h5 and a <case>.json with the
 wall times measured so far; a rerun only does what is missing (delete the JSON to redo one, the whole directory after a
@@ -62,45 +72,70 @@ SCENES = {  # name -> (extra --set overrides, description)
     "default": ([], "bundle_electrical.ini as is (mechanics off, intact membrane)"),
     "strained": (["membrane.prescribed_strain=0.2", "membrane.prescribed_plastic_strain=0.1"],
                  "prescribed membrane strain 0.2, plastic strain 0.1"),
-    "ac1": (["membrane.AC=1"], "AC = 1: every Na channel left-shifted by LS = 10 mV"),
+    # trauma_strain = 0: the AC fraction acts from the start (since membrane.trauma_strain
+    # exists, AC alone waits for a strain the unloaded scene never reaches)
+    "ac1": (["membrane.AC=1", "membrane.trauma_strain=0"],
+            "AC = 1 from the start: every Na channel left-shifted by LS = 10 mV"),
 }
 COMMON = ["output.probe_interval_ms=0.01", "output.xdmf=false"]
 FIBRE = 3
 LEVEL_MV = 0.0  # spike-time level
 TOL_LINF_MV, TOL_SPIKE_MS = 0.5, 0.05
-DEFAULT_CASE = dict(gate="rl", method="implicit", dt=10.0, fast=True, stages=0)
-# Reference: Richardson extrapolation 2 V(dt) - V(2 dt) of the finest pair (every series
-# here is first order, measured: the reference-free p3 column), so the reference's own error
-# is second order instead of first.
-REF = dict(gate="rl", method="cn", dt=0.25, fast=True, stages=0)
-REF_CHECK = dict(gate="rl", method="cn", dt=0.5, fast=True, stages=0)
+DEFAULT_CASE = dict(gate="rl", method="implicit", dt=10.0, fast=True, stages=0, lin=False)
+# Reference: Richardson extrapolation V(h) + (V(h) - V(2h)) / (2^p - 1) of the finest pair of
+# a series of order p (measured: the reference-free p3 column). rl / cn with the linearised
+# current is second order (Hines), so (4 V(h) - V(2h)) / 3 at h = 0.625 us leaves a third (or
+# fourth) order remainder; the previous reference (the first-order rl / cn, 2 V(0.25) - V(0.5))
+# is kept in the default scene as an independent check (ALT_REF).
+REF = dict(gate="rl", method="cn", dt=0.625, fast=True, stages=0, lin=True)
+REF_CHECK = dict(gate="rl", method="cn", dt=1.25, fast=True, stages=0, lin=True)
+REF_ORDER = 2
+ALT_REF = (dict(gate="rl", method="cn", dt=0.25, fast=True, stages=0, lin=False),
+           dict(gate="rl", method="cn", dt=0.5, fast=True, stages=0, lin=False), 1)
 DTS = [20.0, 10.0, 5.0, 2.5, 1.25]
+LIN_DTS = [40.0, 20.0, 10.0, 5.0, 2.5]
 
 
-def series(gate, method, dts=DTS, fast=True, stages=0):
-    return [dict(gate=gate, method=method, dt=d, fast=fast, stages=stages) for d in dts]
+def series(gate, method, dts=DTS, fast=True, stages=0, lin=False):
+    return [dict(gate=gate, method=method, dt=d, fast=fast, stages=stages, lin=lin) for d in dts]
 
 
-# The plan. The cable method barely matters on this bundle (its 20 um cables are far shorter
-# than the length constant), so the full dt ladder is run for every gate scheme with the
-# implicit cable and for rl2 with Crank-Nicolson; rl with CN and with RKL2 on the three
-# coarsest dt (enough for an order); strict kernels (5x slower) only at two dt to show they
-# change nothing but the cost.
-PLAN = {
-    "default": (series("rl", "implicit") + series("fe", "implicit") + series("rl2", "implicit")
-                + series("rl", "cn", DTS[:3]) + series("rl2", "cn") + series("rl", "rkl2", DTS[:3])
-                + series("rl", "implicit", [20.0, 10.0], fast=False)
-                + [dict(gate="rl", method="rkl2", dt=10.0, fast=True, stages=500)]
-                + series("rl2", "cn", [0.5, 0.25]) + [dict(REF_CHECK)]),
-    # rl2 gives rl's potential to round-off (measured on the default scene, see the
-    # discussion), so the other scenes run it at one dt only, as a check of that.
-    "strained": (series("rl", "implicit") + series("fe", "implicit") + series("rl", "cn")
-                 + series("rl2", "implicit", [10.0]) + [dict(REF_CHECK)]),
-    "ac1": (series("rl", "implicit") + series("fe", "implicit") + series("rl", "cn")
-            + series("rl2", "implicit", [10.0]) + [dict(REF_CHECK)]),
+# The plan. FOCUS: the current default's ladder (rl / implicit, explicit current), the
+# linearised coupling with Crank-Nicolson (second order; down to 40 us) and with backward
+# Euler, the reference pair; on the default scene also rl / cn with the explicit current (the
+# same cable method without the linearisation), fe and rl2 gates with cn + linearised, and
+# the previous reference pair as a check of the new one.
+FOCUS = {
+    "default": (series("rl", "implicit") + series("rl", "cn", DTS[:3])
+                + series("rl", "cn", LIN_DTS, lin=True) + series("rl", "implicit", LIN_DTS[1:], lin=True)
+                + series("fe", "cn", DTS[:3], lin=True) + series("rl2", "cn", [10.0], lin=True)
+                + [dict(REF_CHECK), dict(ALT_REF[0]), dict(ALT_REF[1])]),
+    "strained": (series("rl", "implicit") + series("rl", "cn", LIN_DTS, lin=True)
+                 + series("rl", "implicit", LIN_DTS[1:], lin=True) + [dict(REF_CHECK)]),
+    "ac1": (series("rl", "implicit") + series("rl", "cn", LIN_DTS, lin=True)
+            + series("rl", "implicit", LIN_DTS[1:], lin=True) + [dict(REF_CHECK)]),
 }
+# LEGACY: the first study's other knobs (explicit current). The cable method barely matters
+# on this bundle (its 20 um cables are far shorter than the length constant), so the full dt
+# ladder is run for every gate scheme with the implicit cable and for rl2 with Crank-Nicolson;
+# rl with RKL2 on the three coarsest dt (enough for an order); strict kernels (5x slower) only
+# at two dt to show they change nothing but the cost. rl2 gives rl's potential to round-off
+# (measured on the default scene, see the discussion), so the other scenes run it at one dt.
+LEGACY = {
+    "default": (series("fe", "implicit") + series("rl2", "implicit") + series("rl2", "cn")
+                + series("rl", "rkl2", DTS[:3])
+                + series("rl", "implicit", [20.0, 10.0], fast=False)
+                + [dict(gate="rl", method="rkl2", dt=10.0, fast=True, stages=500, lin=False)]
+                + series("rl2", "cn", [0.5, 0.25])),
+    "strained": (series("fe", "implicit") + series("rl", "cn") + series("rl2", "implicit", [10.0])
+                 + series("rl", "cn", [0.5, 0.25])),
+    "ac1": (series("fe", "implicit") + series("rl", "cn") + series("rl2", "implicit", [10.0])
+            + series("rl", "cn", [0.5, 0.25])),
+}
+CARRIED = {}  # scene -> {case id: CSV row of the earlier study} (--legacy-from)
+LEGACY_CSV = [""]  # its path
 EXTRA = {}  # scene -> list of extra cases (filled from --extra)
-# Timed the full number of repeats although long: the candidate the recommendation rests on.
+# Timed the full number of repeats although long: the first study's recommended candidate.
 RETIME = {"rl_implicit_dt1.25"}
 
 
@@ -110,11 +145,15 @@ def case_id(c):
         s += "_strict"
     if c["stages"]:
         s += f"_s{c['stages']}"
+    if c.get("lin"):
+        s += "_lin"
     return s
 
 
 def label(c):
     s = f"{c['gate']}/{c['method']}"
+    if c.get("lin"):
+        s += " lin"
     if not c["fast"]:
         s += " strict"
     if c["stages"]:
@@ -126,7 +165,8 @@ def sets_of(scene, c):
     s = SCENES[scene][0] + COMMON + [
         f"numerics.dt_us={c['dt']:g}", f"numerics.gate_scheme={c['gate']}",
         f"cable.method={c['method']}", f"numerics.fast_kernels={'true' if c['fast'] else 'false'}",
-        f"cable.rkl2_stages={c['stages']}"]
+        f"cable.rkl2_stages={c['stages']}",
+        f"numerics.current_coupling={'linearized' if c.get('lin') else 'explicit'}"]
     out = []
     for x in s:
         out += ["--set", x]
@@ -184,12 +224,14 @@ def wanted(args, rec, c):
     return max(0, n - len(rec.get("walls", [])))
 
 
-def all_cases(scene):
-    cs = [dict(REF)] + PLAN[scene] + EXTRA.get(scene, [])
+def all_cases(scene, runnable=True):
+    """The cases of a scene; runnable: without the ones carried over from --legacy-from."""
+    cs = [dict(REF)] + FOCUS[scene] + EXTRA.get(scene, []) + LEGACY[scene]
     seen, out = set(), []
     for c in cs:
-        if case_id(c) not in seen:
-            seen.add(case_id(c))
+        k = case_id(c)
+        if k not in seen and not (runnable and k in CARRIED.get(scene, {})):
+            seen.add(k)
             out.append(c)
     return out
 
@@ -197,7 +239,7 @@ def all_cases(scene):
 def estimate_s(c):
     """Rough single-run cost on this machine (fast kernels, 1 thread), for the plan."""
     per = {"rl": 0.11, "fe": 0.11, "rl2": 0.21}[c["gate"]] * (1.0 if c["fast"] else 5.0)
-    cab = {"implicit": 0.01, "cn": 0.01, "rkl2": 0.0}[c["method"]]
+    cab = {"implicit": 0.01, "cn": 0.01, "rkl2": 0.0}[c["method"]] + (0.005 if c.get("lin") else 0)
     if c["method"] == "rkl2":
         s = c["stages"] or math.ceil(math.sqrt(4 * c["dt"] * 1e-3 / 6.4e-7))
         cab = 0.00028 * s
@@ -324,7 +366,7 @@ def analyse(args, scenes):
         if os.path.exists(ch5):
             coarse = read_probe(ch5)
             assert np.allclose(coarse[0], fine[0], atol=1e-9, rtol=0), "reference pair times"
-            ref = (fine[0], 2.0 * fine[1] - coarse[1], fine[2])
+            ref = (fine[0], fine[1] + (fine[1] - coarse[1]) / (2 ** REF_ORDER - 1), fine[2])
             ref_kind = "extrapolated"
         else:
             coarse, ref, ref_kind = None, fine, "plain"
@@ -333,14 +375,25 @@ def analyse(args, scenes):
         if coarse is not None:
             notes[sc]["ref_fine_err"] = diff_linf(fine, ref)
             notes[sc]["ref_pair_diff"] = diff_linf(coarse, fine)
+        # the previous study's reference (another scheme, first order, extrapolated): an
+        # independent check of this one where it was run
+        a0, a1 = (paths(args.work, sc, ALT_REF[i])[0] for i in (0, 1))
+        if os.path.exists(a0) and os.path.exists(a1):
+            f0, f1 = read_probe(a0), read_probe(a1)
+            alt = (f0[0], f0[1] + (f0[1] - np.interp(f0[0], f1[0], f1[1])) / (2 ** ALT_REF[2] - 1))
+            notes[sc]["alt_ref"] = (diff_linf(alt, ref), diff_linf(f0, ref))
         data = {}
-        for c in all_cases(sc):
+        for c in all_cases(sc, runnable=False):
+            if case_id(c) in CARRIED.get(sc, {}):
+                rows.append(carried_row(sc, c, CARRIED[sc][case_id(c)]))
+                continue
             h5, js = paths(args.work, sc, c)
             rec = load_json(js)
             if rec is None:
                 continue
             row = dict(scene=sc, case=case_id(c), gate=c["gate"], method=c["method"],
                        dt_us=c["dt"], fast_kernels=int(c["fast"]), rkl2_stages=c["stages"],
+                       coupling="linearized" if c.get("lin") else "explicit", carried=0,
                        status=rec.get("status"),
                        reference=int(case_id(c) in (case_id(refc), case_id(REF_CHECK))))
             w = rec.get("walls", [])
@@ -369,7 +422,8 @@ def analyse(args, scenes):
         for row in rows:
             if row["scene"] != sc or row["reference"]:
                 continue
-            key = (row["gate"], row["method"], row["fast_kernels"], row["rkl2_stages"])
+            key = (row["gate"], row["method"], row["fast_kernels"], row["rkl2_stages"],
+                   row["coupling"])
             groups.setdefault(key, []).append(row)
         for key, g in groups.items():
             g.sort(key=lambda r: -r["dt_us"])
@@ -391,36 +445,71 @@ def analyse(args, scenes):
         for row in rows:
             if row["scene"] == sc and row["gate"] == "rl2" and row["case"] in data:
                 twin = dict(gate="rl", method=row["method"], dt=row["dt_us"],
-                            fast=bool(row["fast_kernels"]), stages=row["rkl2_stages"])
+                            fast=bool(row["fast_kernels"]), stages=row["rkl2_stages"],
+                            lin=row["coupling"] == "linearized")
                 if case_id(twin) in data:
                     same.append((row["case"], diff_linf(data[row["case"]], data[case_id(twin)])))
         notes[sc]["rl2_vs_rl"] = same
         # cable method: V against the implicit cable at the same dt and gate scheme
         cm = []
         for row in rows:
-            if row["scene"] == sc and row["method"] != "implicit" and row["case"] in data:
+            if row["scene"] == sc and row["method"] != "implicit" and row["case"] in data \
+                    and row["coupling"] == "explicit":
                 twin = dict(gate=row["gate"], method="implicit", dt=row["dt_us"],
                             fast=bool(row["fast_kernels"]), stages=0)
                 if case_id(twin) in data:
                     cm.append((row["case"], diff_linf(data[row["case"]], data[case_id(twin)])))
         notes[sc]["method_vs_implicit"] = cm
-        # quality of the extrapolated reference: the same extrapolation from a coarser pair
-        # (h, 2h) differs from it by about 2 C2 h^2 if the remainder is second order, so the
-        # reference's own remainder is that difference / ((h / dt_ref)^2 - 1)
+        # linearised against explicit current, same gates, cable method and dt
+        lx = []
+        for row in rows:
+            if row["scene"] == sc and row["coupling"] == "linearized" and row["case"] in data \
+                    and not row["reference"]:
+                twin = dict(gate=row["gate"], method=row["method"], dt=row["dt_us"],
+                            fast=bool(row["fast_kernels"]), stages=0, lin=False)
+                if case_id(twin) in data:
+                    lx.append((row["case"], diff_linf(data[row["case"]], data[case_id(twin)])))
+        notes[sc]["lin_vs_explicit"] = lx
+        # quality of the extrapolated reference: the same extrapolation from the pair (2h, h)
+        # of the reference series differs from it by R(2h) - R(h) = (2^q - 1) R(h) if the
+        # remainder R is of order q, so the reference's own remainder is that / (2^q - 1):
+        # q = REF_ORDER + 1 (odd terms present) is the pessimistic case
         if notes[sc]["ref_kind"] == "extrapolated":
-            for g in ("rl", "rl2"):
-                a = case_id(dict(gate=g, method=REF["method"], dt=2.5, fast=True, stages=0))
-                b = case_id(dict(gate=g, method=REF["method"], dt=1.25, fast=True, stages=0))
-                if a in data and b in data:
-                    ex = (data[b][0], 2.0 * data[b][1] - np.interp(data[b][0], *data[a][:2]))
-                    x = diff_linf(ex, ref)
-                    notes[sc]["richardson_check"] = (g, x, x / ((1.25 / REF["dt"]) ** 2 - 1))
-                    break
+            h = REF_CHECK["dt"]
+            a = case_id(dict(REF, dt=2 * h))
+            if a in data:
+                fh = read_probe(ch5)
+                ex = (fh[0], fh[1] + (fh[1] - np.interp(fh[0], *data[a][:2])) / (2 ** REF_ORDER - 1))
+                x = diff_linf(ex, ref)
+                q = REF_ORDER + 1
+                notes[sc]["richardson_check"] = (label(REF), 2 * h, h, x, x / (2 ** q - 1), q)
     return rows, notes
 
 
-COLS = ["scene", "case", "gate", "method", "dt_us", "fast_kernels", "rkl2_stages", "reference",
-        "status", "linf_mV", "peak_err_mV", "spike_err_ms", "order_linf", "order_spike",
+def carried_row(sc, c, r):
+    """A row of the earlier study (--legacy-from), numbers as they were written."""
+    def num(k):
+        try:
+            return float(r.get(k, "nan") or "nan")
+        except ValueError:
+            return math.nan
+    row = dict(scene=sc, case=case_id(c), gate=c["gate"], method=c["method"], dt_us=c["dt"],
+               fast_kernels=int(c["fast"]), rkl2_stages=c["stages"], coupling="explicit",
+               carried=1, status=r.get("status", "ok"), reference=0,
+               n_timed=int(num("n_timed")) if not math.isnan(num("n_timed")) else 0,
+               spikes_f3=r.get("spikes_f3", ""), spikes_other=r.get("spikes_other", ""),
+               note="; ".join(x for x in ("carried from " + os.path.basename(LEGACY_CSV[0]),
+                                          r.get("note", "")) if x))
+    for k in ("linf_mV", "peak_err_mV", "spike_err_ms", "wall_s", "wall_min_s", "wall_max_s",
+              "cpu_s", "rel_cost", "rel_cpu", "order3_linf"):
+        row[k] = num(k)
+    if math.isnan(row["order3_linf"]):
+        del row["order3_linf"]
+    return row
+
+
+COLS = ["scene", "case", "gate", "method", "dt_us", "fast_kernels", "rkl2_stages", "coupling",
+        "reference", "carried", "status", "linf_mV", "peak_err_mV", "spike_err_ms", "order_linf", "order_spike",
         "order3_linf", "wall_s", "wall_min_s", "wall_max_s", "n_timed", "cpu_s", "rel_cost", "rel_cpu", "spikes_f3",
         "spikes_other", "note"]
 
@@ -443,7 +532,7 @@ def write_csv(rows, path):
 
 def default_wall(rows, sc, key="wall_s"):
     for r in rows:
-        if r["scene"] == sc and r["case"] == case_id(DEFAULT_CASE):
+        if r["scene"] == sc and r["case"] == case_id(DEFAULT_CASE) and not r["carried"]:
             return r[key]
     return math.nan
 
@@ -457,23 +546,28 @@ def plot(rows, sc, path, nt):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(8.5, 6), dpi=110)
+    fig, ax = plt.subplots(figsize=(11, 6.8), dpi=100)
     groups = {}
     for r in rows:
         if r["scene"] == sc and not r["reference"] and r["status"] == "ok" \
                 and r["linf_mV"] > 0 and not math.isnan(r["wall_s"]):
-            groups.setdefault(r["label"], []).append(r)
+            groups.setdefault((r["label"], r["carried"]), []).append(r)
     style = {"rl/implicit": ("tab:green", "^"), "rl/cn": ("tab:orange", "s"),
              "rl/rkl2": ("tab:purple", "v"), "fe/implicit": ("tab:blue", "o"),
              "rl2/implicit": ("tab:gray", "p"), "rl2/cn": ("tab:pink", ">"),
-             "rl/implicit strict": ("tab:red", "D"), "rl/rkl2 500 stages": ("tab:brown", "<")}
-    for i, (lab, g) in enumerate(sorted(groups.items())):
+             "rl/implicit strict": ("tab:red", "D"), "rl/rkl2 500 stages": ("tab:brown", "<"),
+             "rl/cn lin": ("black", "*"), "rl/implicit lin": ("tab:olive", "X"),
+             "fe/cn lin": ("tab:cyan", "d"), "rl2/cn lin": ("magenta", "h")}
+    for i, ((lab, car), g) in enumerate(sorted(groups.items())):
         g.sort(key=lambda r: r["dt_us"])
         x = [r["linf_mV"] for r in g]
         y = [r["wall_s"] for r in g]
-        ls = "-" if len(g) > 2 else ":"
+        # carried rows (an earlier session: other load, other reference): dashed and faint
+        ls = ("--" if car else "-") if len(g) > 2 else ":"
         col, mk = style.get(lab, (None, "o*hx"[i % 4]))
-        ax.plot(x, y, ls, color=col, marker=mk, label=lab, ms=6, lw=1.4)
+        ax.plot(x, y, ls, color=col, marker=mk, label=lab + (" (carried)" if car else ""),
+                ms=8 if mk == "*" else 6, lw=1.8 if "lin" in lab else 1.2,
+                alpha=0.45 if car else 1.0)
         once = [r for r in g if r["n_timed"] < 2]  # timed once: hollow (load may inflate it)
         ax.plot([r["linf_mV"] for r in once], [r["wall_s"] for r in once], mk, ms=6,
                 mfc="white", mec=col, lw=0)
@@ -484,7 +578,7 @@ def plot(rows, sc, path, nt):
     ax.text(TOL_LINF_MV, ax.get_ylim()[0] if False else 1.0, " 0.5 mV", fontsize=8,
             transform=ax.get_xaxis_transform(), va="top")
     d = [r for r in rows if r["scene"] == sc and r["case"] == case_id(DEFAULT_CASE)
-         and r["status"] == "ok"]
+         and r["status"] == "ok" and not r["carried"]]
     if d:
         ax.plot([d[0]["linf_mV"]], [d[0]["wall_s"]], "o", ms=14, mfc="none", mec="red", mew=1.5,
                 label="current default (rl/implicit, 10 us)")
@@ -499,13 +593,17 @@ def plot(rows, sc, path, nt):
     ax.grid(True, which="both", alpha=0.3)
     r2 = max([d for _, d in nt.get("rl2_vs_rl", [])] or [math.nan])
     cm = max([d for _, d in nt.get("method_vs_implicit", [])] or [math.nan])
-    ax.text(0.01, 0.01, "Curves with equal errors lie on top of each other: rl2 and rl differ in V "
-            f"by at most {r2:.1g} mV,\nthe cable methods by at most {cm:.2g} mV (same dt). "
-            "Wall times: a shared 2-core machine;\nfilled: median of 3 timings, hollow: timed "
-            "once (long runs; other users' load may inflate them).", transform=ax.transAxes, fontsize=7,
-            va="bottom", alpha=0.8)
-    ax.legend(fontsize=8, loc="upper right")
-    fig.tight_layout()
+    txt = ("Curves with equal errors lie on top of each other" + (
+        f": rl2 and rl differ in V by at most {r2:.1g} mV," if not math.isnan(r2) else ";")
+        + (f"\nthe cable methods (explicit current) by at most {cm:.2g} mV (same dt)."
+           if not math.isnan(cm) else "")
+        + " 'lin': numerics.current_coupling = linearized. Wall times: a shared 2-core machine;"
+        "\nfilled: median of 3 timings, hollow: timed once (long runs; other users' load may "
+        "inflate them); dashed, faint: carried over\nfrom the earlier study (its session and "
+        "reference).")
+    fig.text(0.01, 0.01, txt, fontsize=7, va="bottom", alpha=0.85)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    fig.tight_layout(rect=(0, 0.09, 1, 1))
     fig.savefig(path)
     plt.close(fig)
 
@@ -528,7 +626,7 @@ def series_orders(rows, sc):
         ps = " ".join(fmt(r.get("order_spike"), "{:.2f}") for r in g[1:])
         p3 = " ".join(fmt(r.get("order3_linf"), "{:.2f}") for r in g if "order3_linf" in r)
         dts = ", ".join(f"{r['dt_us']:g}" for r in g)
-        out.append((lab, dts, po, ps, p3))
+        out.append((lab + (" (carried)" if any(r["carried"] for r in g) else ""), dts, po, ps, p3))
     return out
 
 
@@ -543,9 +641,16 @@ def write_md(rows, notes, scenes, path, args):
     L.append("Scenes: " + "; ".join(f"**{s}**: {SCENES[s][1]}"
                                    + (f" (`--set {' '.join(SCENES[s][0])}`)" if SCENES[s][0] else "")
                                    for s in scenes) + ".\n")
-    L.append(f"Reference per scene: Richardson extrapolation 2 V(dt) − V(2 dt) of `gate_scheme = "
-             f"{REF['gate']}`, `cable.method = {REF['method']}` at dt = {REF['dt']:g} and "
-             f"{REF_CHECK['dt']:g} µs (both rows marked 'reference pair'). Metrics on the fibre #3 probe: L∞ of V(t) over the whole run "
+    L.append(f"Reference per scene: Richardson extrapolation V(dt) + (V(dt) − V(2 dt)) / "
+             f"{2 ** REF_ORDER - 1} (order {REF_ORDER}) of `gate_scheme = "
+             f"{REF['gate']}`, `cable.method = {REF['method']}`, `numerics.current_coupling = "
+             f"{'linearized' if REF['lin'] else 'explicit'}` at dt = {REF['dt']:g} and "
+             f"{REF_CHECK['dt']:g} µs (both rows marked 'reference pair'); 'lin' in a case name: "
+             f"`numerics.current_coupling = linearized`. Rows marked 'carried' are copied from "
+             f"the earlier study ({os.path.basename(LEGACY_CSV[0]) or 'none'}: errors against "
+             f"its reference, 2 V(0.25 µs) − V(0.5 µs) of rl/cn with the explicit current, and "
+             f"wall times and relative costs from its session); they were not re-run. "
+             f"Metrics on the fibre #3 probe: L∞ of V(t) over the whole run "
              f"(on the case's own probe times), peak-V error (max over spikes), spike-time error "
              f"(0 mV upward crossings, max over spikes). Wall time: the wall clock of the whole "
              f"`nervesim run` process, median of {args.repeats} repeats done in separate passes "
@@ -567,15 +672,26 @@ def write_md(rows, notes, scenes, path, args):
                  + ", ".join(f"{k} {n}" for k, n in sorted(nt["ref_other"].items())
                              if k != f"f{FIBRE}") + ".")
         if nt.get("ref_kind") == "extrapolated":
-            L.append(f" The reference is the Richardson extrapolation 2 V({REF['dt']:g} µs) − "
-                     f"V({REF_CHECK['dt']:g} µs) of {label(REF)}; the two runs differ by "
-                     f"{nt['ref_pair_diff']:.3g} mV L∞, which is the first-order error estimate "
-                     f"of the plain {REF['dt']:g} µs run (the extrapolation removes it).")
+            L.append(f" The reference is the Richardson extrapolation of {label(REF)} at "
+                     f"{REF['dt']:g} and {REF_CHECK['dt']:g} µs; the two runs differ by "
+                     f"{nt['ref_pair_diff']:.3g} mV L∞, so the plain {REF['dt']:g} µs run is "
+                     f"about {nt['ref_pair_diff'] / (2 ** REF_ORDER - 1):.2g} mV off (order "
+                     f"{REF_ORDER}; the extrapolation removes that).")
         if "richardson_check" in nt:
-            g, x, rr = nt["richardson_check"]
-            L.append(f" Check of the extrapolation: the same extrapolation from {g}/{REF['method']} at "
-                     f"2.5 and 1.25 µs differs from the reference by {x:.3g} mV L∞; were the "
-                     f"remainder second order, the reference's own would be {rr:.2g} mV.")
+            g, h2, h1, x, rr, q = nt["richardson_check"]
+            L.append(f" Check of the extrapolation: the same extrapolation from {g} at "
+                     f"{h2:g} and {h1:g} µs differs from the reference by {x:.3g} mV L∞; were "
+                     f"the remainder of order {q}, the reference's own would be {rr:.2g} mV "
+                     f"(less if of higher order).")
+        if "alt_ref" in nt:
+            da, dp = nt["alt_ref"]
+            L.append(f" Independent check: the earlier study's reference (2 V(0.25 µs) − V(0.5 µs)"
+                     f" of rl/cn with the explicit, first-order current; another scheme) differs "
+                     f"from this one by {da:.2g} mV L∞ (its plain 0.25 µs run by {dp:.3g} mV).")
+        if nt.get("lin_vs_explicit"):
+            L.append(" Linearised against the explicit current at the same gates, cable method and "
+                     "dt, L∞ of the V difference: " + ", ".join(
+                         f"{c} {d:.3g} mV" for c, d in nt["lin_vs_explicit"]) + ".")
         if nt.get("method_vs_implicit"):
             L.append(" Cable method against the implicit cable at the same dt and gates, L∞ of the "
                      "V difference: " + ", ".join(f"{c} {d:.2g} mV"
@@ -590,7 +706,8 @@ def write_md(rows, notes, scenes, path, args):
         sr = sorted([r for r in rows if r["scene"] == sc],
                     key=lambda r: (r["label"], -r["dt_us"]))
         for r in sr:
-            L.append(f"| {r['label']}{' (reference pair)' if r['reference'] else ''} | {r['dt_us']:g} "
+            L.append(f"| {r['label']}{' (reference pair)' if r['reference'] else ''}"
+                     f"{' (carried)' if r['carried'] else ''} | {r['dt_us']:g} "
                      f"| {fmt(r['linf_mV'], '{:.3g}')} | {fmt(r['peak_err_mV'], '{:.3g}')} "
                      f"| {fmt(r['spike_err_ms'], '{:.3g}')} | {fmt(r['wall_s'], '{:.2f}')} "
                      f"| {r['n_timed']} | {fmt(r.get('cpu_s'), '{:.2f}')} "
@@ -603,6 +720,7 @@ def write_md(rows, notes, scenes, path, args):
         L.append("|---|---|---|---|---|")
         for lab, dts, po, ps, p3 in series_orders(rows, sc):
             L.append(f"| {lab} | {dts} | {po} | {ps} | {p3} |")
+        L.append("\n(Series with carried rows: their orders come from the earlier study's errors.)")
         est = []
         for lab, g in sorted(groups_of(rows, sc).items()):
             f = [r for r in g if r["status"] == "ok" and r["linf_mV"] > 0]
@@ -610,16 +728,16 @@ def write_md(rows, notes, scenes, path, args):
                 continue
             r = min(f, key=lambda x: x["dt_us"])
             p = r.get("order_linf", math.nan)
-            if not 0.8 <= p <= 1.2:
+            if not 0.8 <= p <= 2.3:
                 continue
             d = r["dt_us"] * (TOL_LINF_MV / r["linf_mV"]) ** (1.0 / p)
-            est.append(f"{lab} ≈ {d:.2g} µs (about {10.0 / d:.0f} x the default's steps)")
+            est.append(f"{lab} ≈ {d:.2g} µs (about {10.0 / d:.2g} x the default's steps)")
         if est:
             L.append(f"\nExtrapolated with the observed order from the finest dt run, the largest "
                      f"step meeting L∞ ≤ {TOL_LINF_MV} mV: " + "; ".join(est) + ".\n")
         ok = [r for r in rows if r["scene"] == sc and meets(r)]
-        if ok:
-            b = min(ok, key=lambda r: r["wall_s"])
+        if ok:  # by the cost relative to the default of the row's own session
+            b = min(ok, key=lambda r: r["rel_cost"])
             L.append(f"\nCheapest case meeting the tolerance in `{sc}`: **{b['label']}, dt = "
                      f"{b['dt_us']:g} µs**: L∞ {b['linf_mV']:.3g} mV, spike {b['spike_err_ms']:.3g} "
                      f"ms, {b['wall_s']:.2f} s = {fmt(b.get('rel_cost'), '{:.2f}')} x the default.\n")
@@ -674,7 +792,10 @@ def main():
     ap.add_argument("--scene", action="append", choices=list(SCENES),
                     help="only these scenes (repeatable; default all)")
     ap.add_argument("--extra", action="append", default=[],
-                    help="extra case scene:gate:method:dt_us (repeatable)")
+                    help="extra case scene:gate:method:dt_us[:lin] (repeatable)")
+    ap.add_argument("--legacy-from", default="",
+                    help="CSV of an earlier study: carry its rows for the LEGACY cases instead "
+                         "of running them")
     ap.add_argument("--quiet-load", type=float, default=0.0,
                     help="before a timing repeat wait (up to --max-wait s) for the 1-min load "
                          "average to drop below this (0 = never wait)")
@@ -686,8 +807,19 @@ def main():
     args = ap.parse_args()
     scenes = args.scene or list(SCENES)
     for e in args.extra:
-        sc, g, m, d = e.split(":")
-        EXTRA.setdefault(sc, []).append(dict(gate=g, method=m, dt=float(d), fast=True, stages=0))
+        sc, g, m, d, *lin = e.split(":")
+        EXTRA.setdefault(sc, []).append(dict(gate=g, method=m, dt=float(d), fast=True, stages=0,
+                                             lin=bool(lin and lin[0] == "lin")))
+    if args.legacy_from:
+        LEGACY_CSV[0] = args.legacy_from
+        with open(args.legacy_from, newline="", encoding="utf-8") as f:
+            old = {(r["scene"], r["case"]): r for r in csv.DictReader(f)}
+        for sc in scenes:
+            focus = {case_id(c) for c in FOCUS[sc] + [REF]}
+            for c in LEGACY[sc]:
+                k = case_id(c)
+                if k not in focus and (sc, k) in old:
+                    CARRIED.setdefault(sc, {})[k] = old[(sc, k)]
     if not args.no_run:
         do_runs(args, scenes)
         if args.plan:
@@ -695,9 +827,10 @@ def main():
     rows, notes = analyse(args, scenes)
     for r in rows:
         r["label"] = label(dict(gate=r["gate"], method=r["method"], fast=bool(r["fast_kernels"]),
-                                stages=r["rkl2_stages"]))
-        r["rel_cost"] = r["wall_s"] / default_wall(rows, r["scene"])
-        r["rel_cpu"] = r["cpu_s"] / default_wall(rows, r["scene"], "cpu_s")
+                                stages=r["rkl2_stages"], lin=r["coupling"] == "linearized"))
+        if not r["carried"]:  # carried rows keep the cost relative to their own session
+            r["rel_cost"] = r["wall_s"] / default_wall(rows, r["scene"])
+            r["rel_cpu"] = r["cpu_s"] / default_wall(rows, r["scene"], "cpu_s")
     os.makedirs(args.out, exist_ok=True)
     write_csv(rows, os.path.join(args.out, "workprecision.csv"))
     for sc in scenes:
