@@ -130,9 +130,10 @@ static const NsKey KEYS[] = {
      "ohm cm", "extracellular resistivity for the ephaptic option [R]"},
     {"cable", "method", NS_KEY_ENUM, OFF(cable.method), "implicit", 0, 0,
      "auto|explicit|rkl2|implicit|cn", "",
-     "implicit: backward Euler (L-stable, 1st order like the splitting); auto: explicit when "
-     "the membrane step is within the diffusion limit, else RKL2 super-steps; cn: "
-     "Crank-Nicolson. Default chosen by measurement (README decisions)"},
+     "implicit: backward Euler (L-stable, 1st order); cn: Crank-Nicolson (with the linearized "
+     "current the second-order Hines/NEURON scheme, 40x more accurate on unmyelinated fibres, "
+     "but it rings at myelinated node edges: README decisions); auto: explicit when the "
+     "membrane step is within the diffusion limit, else RKL2 super-steps"},
     {"cable", "rkl2_stages", NS_KEY_INT, OFF(cable.rkl2_stages), "0", 0, 100000, NULL, "",
      "RKL2 stages per membrane step (0 = the fewest that are stable)"},
 
@@ -245,11 +246,12 @@ static const NsKey KEYS[] = {
      "", "gates: Rush-Larsen, forward Euler, or the Strang-split second-order variant"},
     {"numerics", "fast_kernels", NS_KEY_BOOL, OFF(numerics.fast_kernels), "true", 0, 1, NULL, "",
      "use the fast-math (vectorised exp) membrane kernel; false = strict IEEE twin"},
-    {"numerics", "current_coupling", NS_KEY_ENUM, OFF(numerics.current_coupling), "explicit", 0,
-     0, "explicit|linearized", "",
+    {"numerics", "current_coupling", NS_KEY_ENUM, OFF(numerics.current_coupling), "auto", 0,
+     0, "explicit|linearized|auto", "",
      "ionic current in the cable step: explicit = frozen at the step start (first order); "
      "linearized = I + dI/dV (V_new - V) inside the implicit solve (needs cable.method = "
-     "implicit or cn; with cn second order, the Hines/NEURON Crank-Nicolson scheme)"},
+     "implicit or cn; with cn second order, the Hines/NEURON Crank-Nicolson scheme); auto = "
+     "linearized with an implicit or cn cable, else explicit"},
 
     {"output", "probe_interval_ms", NS_KEY_DOUBLE, OFF(output.probe_interval_ms), "0.05", 1e-6,
      1e6, NULL, "ms", "sampling interval of probe time series"},

@@ -304,7 +304,9 @@ int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
   e->scheme = (MembraneGates)s->numerics.gate_scheme;
   e->fast = s->numerics.fast_kernels;
   e->method = s->cable.method;
-  e->linearized = s->numerics.current_coupling == NS_COUPLING_LINEARIZED;
+  e->linearized = s->numerics.current_coupling == NS_COUPLING_LINEARIZED ||
+                  (s->numerics.current_coupling == NS_COUPLING_AUTO &&
+                   (s->cable.method == CABLE_IMPLICIT || s->cable.method == CABLE_CN));
   membrane_params_from_scene(&e->mp, s);
   e->alpha_mV2 = e->mp.alpha_per_mV2;
   ptrdiff_t np = g->patches.n;

@@ -113,11 +113,12 @@ msg=$("$NS" run "$S" "${C[@]}" -o "$T/x/keep.h5" 2>&1); rc=$?
   && [ "$(md5sum <"$T/x/keep.ckpt.h5")" = "$sum0" ] && ok existing_checkpoint_not_replaced \
   || bad existing_checkpoint_not_replaced "rc=$rc $msg"
 
-# (7) a numerical fault (forward-Euler gates at 100 us blow up in the action potential at
-# 2.8 ms): exit 4, the last good checkpoint (2.5 ms) is kept and named, no output.
+# (7) a numerical fault (forward-Euler gates at 100 us with the frozen-current cable step blow
+# up in the action potential at 2.8 ms): exit 4, the last good checkpoint (2.5 ms) is kept and named, no output.
 F=("$ROOT/scenes/bundle_electrical.ini" --set scene.t_end_ms=3 --set stimulus.start_ms=1
    --set numerics.gate_scheme=fe --set numerics.dt_us=100 --set grid.cells_per_diameter=6
-   --set grid.hz_um=1 --set bundle.length_um=10 --quiet)
+   --set grid.hz_um=1 --set bundle.length_um=10 --set cable.method=implicit
+   --set numerics.current_coupling=explicit --quiet)
 msg=$("$NS" run "${F[@]}" --checkpoint-every-ms 0.5 -o "$T/x/fault.h5" 2>&1); rc=$?
 t_ck=$(h5dump -a /checkpoint/time_ms "$T/x/fault.ckpt.h5" 2>/dev/null | sed -n 's/.*(0): //p')
 if [ $rc -eq 4 ] && grep -q "last good checkpoint (t = 2.5 ms) is kept in $T/x/fault.ckpt.h5" <<<"$msg" \

@@ -19,7 +19,8 @@ typedef enum { NS_SIZE_SMALL = 0, NS_SIZE_BIG = 1 } NsBundleSize;
 typedef enum { NS_FIBRE_UNMYELINATED = 0, NS_FIBRE_MYELINATED = 1 } NsFibreType;
 typedef enum { NS_LAYOUT_GRID = 0, NS_LAYOUT_LIST = 1 } NsLayout;
 typedef enum { NS_LOAD_NONE = 0, NS_LOAD_PRESSURE = 1, NS_LOAD_STRETCH = 2 } NsLoadType;
-typedef enum { NS_COUPLING_EXPLICIT = 0, NS_COUPLING_LINEARIZED = 1 } NsCurrentCoupling;
+/* AUTO: linearized where the cable step is implicit (implicit, cn), else explicit. */
+typedef enum { NS_COUPLING_EXPLICIT = 0, NS_COUPLING_LINEARIZED = 1, NS_COUPLING_AUTO = 2 } NsCurrentCoupling;
 
 /* Values as the user wrote them (units in the key names). The derived SI geometry lives in
  * Bundle (geometry.h); presets such as size = big are applied there, not here. */
@@ -106,7 +107,7 @@ typedef struct {
     double dt_us;
     int gate_scheme; /* rl|fe|rl2 */
     int fast_kernels;
-    int current_coupling; /* explicit|linearized (NS_COUPLING_*) */
+    int current_coupling; /* explicit|linearized|auto (NS_COUPLING_*) */
   } numerics;
   struct {
     double probe_interval_ms, snapshot_interval_ms;
