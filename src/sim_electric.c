@@ -548,7 +548,9 @@ void elec_summary(const Elec *e, const Scene *s, NsSummary *sum) {
     c[4][f] = elec_window_median(t, v, e->nsamp, 0, s->load.on_ms);
     c[5][f] = elec_window_median(t, v, e->nsamp, s->load.on_ms, s->load.off_ms);
     c[6][f] = elec_window_median(t, v, e->nsamp, s->load.off_ms, INFINITY);
-    c[8][f] = e->spk[i].count > 0;
+    /* an onset at the probe, or an overshoot past 0 mV (a myelinated probe on an internode,
+     * where the threshold of the node channels does not apply) */
+    c[8][f] = e->spk[i].count > 0 || (e->nsamp && v[imax] > 0);
   }
   /* Speed between the 25 % and 75 % points; NaN when the AP misses one of them or the two
    * arrivals are within two steps (a fibre short against its space constant fires as one). */

@@ -137,6 +137,20 @@ static void test_trauma_fraction_by_strain(void **st) {
   assert_true(fabs(peak[5] - peak[4]) > 0.1);
 }
 
+/* A myelinated fibre's mid probe sits on an internode, where the node threshold does not
+ * apply: `fired` also counts an overshoot past 0 mV, so fibre #3 fires and the others not. */
+static void test_myelinated_fired_flag(void **st) {
+  (void)st;
+  const char *sets[] = {"scene.t_end_ms=25", "stimulus.start_ms=20", "bundle.fibre_type=myelinated"};
+  RunResult r = run_scene("scenes/bundle_electrical.ini", sets, 3);
+  if (r.rc) fail_msg("%s", r.err.msg);
+  assert_true(col(&r, "peak_V_mV", 3) > 0);
+  assert_close(col(&r, "fired", 3), 1, 0);
+  for (int f = 1; f <= 4; f++)
+    if (f != 3) assert_close(col(&r, "fired", f), 0, 0);
+  summary_free(&r.sum);
+}
+
 static void test_explicit_step_above_limit_refused(void **st) {
   (void)st;
   const char *sets[] = {"scene.t_end_ms=1", "cable.method=explicit"};
@@ -246,6 +260,7 @@ int main(void) {
       cmocka_unit_test(test_sqrt_d_scaling),
       cmocka_unit_test(test_prescribed_strain_moves_rest),
       cmocka_unit_test(test_trauma_fraction_by_strain),
+      cmocka_unit_test(test_myelinated_fired_flag),
       cmocka_unit_test(test_explicit_step_above_limit_refused),
       cmocka_unit_test(test_linearized_coupling_order),
   };

@@ -3,8 +3,8 @@
 
     /usr/bin/python3 tools/paper_figures.py [out/paper] [--out docs/figures]
 
-Reads OUT_DIR/summary.csv (one row per scene and fibre, axis columns size, type, load, AC) and
-each scene's /profiles (slice x sample traces; probe slices chosen by the rules in
+Reads each finished scene's OUT_DIR/<size>_<type>_<load>_<AC>.h5: its /summary row of fibre #3
+and its /profiles (slice x sample traces; probe slices chosen by the rules in
 src/sim_probes.c) and writes PNGs plus table1.md / paper_numbers.csv:
   fig3_pressure.png   V on fibre #3 at the maxur slice (SB UN / SB MY) and its radial
                       displacement (SB/BB x UN/MY), 25 and 192 kPa, AC 0 and 1 (Cinelli Fig. 3)
@@ -13,7 +13,7 @@ src/sim_probes.c) and writes PNGs plus table1.md / paper_numbers.csv:
   fig7_peakV_Etot.png peak V at the maxV slice and fibre #3's largest total strain (Fig. 7)
   table1.png          Table 1: radial displacement peak during / after loading, PE, Etot
 Stretch levels with no finished scene are left out; a missing scene is reported, not faked."""
-import csv
+import glob
 import os
 import sys
 
@@ -32,18 +32,21 @@ FIBRE = 3
 
 
 def load_summary(out_dir):
+    """Fibre #3's summary row of every finished scene, read from the scenes' own /summary
+    (so a sweep still running, without summary.csv yet, can be drawn)."""
     rows = {}
-    with open(os.path.join(out_dir, "summary.csv")) as f:
-        r = csv.reader(f)
-        head = next(r)
-        ifib = head.index("diameter_um") - 1  # the summary's fibre number precedes it
-        naxes = ifib - 1
-        for row in r:
-            if int(float(row[ifib])) != FIBRE:
-                continue
-            d = {"scene": row[0]}
-            d.update({k: float(v) for k, v in zip(head[ifib:], row[ifib:])})
-            rows[tuple(row[1:1 + naxes])] = d  # (size, type, load, AC) level labels
+    for path in sorted(glob.glob(os.path.join(out_dir, "*.h5"))):
+        name = os.path.basename(path)[:-3]
+        key = tuple(name.split("_"))
+        if len(key) != 4 or name.endswith(".ckpt"):
+            continue
+        with h5py.File(path, "r") as f:
+            g = f["/summary"]
+            fib = list(g["fibre"][:])
+            i = fib.index(FIBRE)
+            d = {"scene": name}
+            d.update({k: float(g[k][i]) for k in g.keys()})
+        rows[key] = d
     return rows
 
 
@@ -59,9 +62,10 @@ def trace(out_dir, key, probe, quantity):
 
 
 def fig3(out_dir, rows, dest):
+    """Rows: unmyelinated, myelinated; columns: V (small bundle), u_r small, u_r big."""
     fig, ax = plt.subplots(2, 3, figsize=(15, 8))
-    for col, fib in enumerate(["un", "my"]):
-        a = ax[0, col]
+    for row, fib in enumerate(["un", "my"]):
+        a = ax[row, 0]
         for load, lab in PRESS:
             for ac, ls in (("ac0", "-"), ("ac1", "--")):
                 t, v = trace(out_dir, ("small", fib, load, ac), "k_maxur", "V_mV")
@@ -69,19 +73,18 @@ def fig3(out_dir, rows, dest):
                     a.plot(t, v, ls, label=f"{lab}, AC={ac[2]}")
         a.set(title=f"{TAG['small', fib]}: V on fibre #3 (max radial displacement slice)",
               xlabel="t [ms]", ylabel="V [mV]")
-        a.axvspan(2, 67, color="0.93")
-        a.legend(fontsize=8)
-    for i, (size, fib) in enumerate([("small", "un"), ("big", "un"), ("small", "my"),
-                                     ("big", "my")]):
-        a = ax[i // 2, 2] if i < 2 else ax[1, i - 2]
-        for load, lab in PRESS:
-            t, u = trace(out_dir, (size, fib, load, "ac0"), "k_maxur", "ur_nm")
-            if t is not None:
-                a.plot(t, u, label=f"{lab}, AC=0")
-        a.set(title=f"{TAG[size, fib]}: radial displacement, fibre #3", xlabel="t [ms]",
-              ylabel="u_r [nm]")
-        a.axvspan(2, 67, color="0.93")
-        a.legend(fontsize=8)
+        for col, size in ((1, "small"), (2, "big")):
+            b = ax[row, col]
+            for load, lab in PRESS:
+                t, u = trace(out_dir, (size, fib, load, "ac0"), "k_maxur", "ur_nm")
+                if t is not None:
+                    b.plot(t, u, label=f"{lab}, AC=0")
+            b.set(title=f"{TAG[size, fib]}: radial displacement, fibre #3", xlabel="t [ms]",
+                  ylabel="u_r [nm]")
+        for b in ax[row]:
+            b.axvspan(2, 67, color="0.93")
+            if b.get_legend_handles_labels()[0]:
+                b.legend(fontsize=8)
     fig.suptitle("Compression (cf. Cinelli et al. Fig. 3); load on 2-67 ms, grey")
     fig.tight_layout()
     fig.savefig(os.path.join(dest, "fig3_pressure.png"), dpi=90)
@@ -100,7 +103,8 @@ def fig5(out_dir, dest):
             a.axvspan(2, 67, color="0.93")
             a.set(title=f"{TAG['small', fib]}, AC = {ac[2]}: V on fibre #3 (max axial "
                   "displacement slice)", ylabel="V [mV]")
-            a.legend(fontsize=8, ncol=5)
+            if a.get_legend_handles_labels()[0]:
+                a.legend(fontsize=8, ncol=5)
     for a in ax[1]:
         a.set_xlabel("t [ms]")
     fig.suptitle("Elongation (cf. Cinelli et al. Fig. 5); load on 2-67 ms, grey")
@@ -125,7 +129,8 @@ def vs_elongation(rows, dest, name, left, right, title):
                     if xs:
                         a.plot(xs, ys, mk, label=f"{TAG[size, fib]} AC={ac[2]}")
             a.set(xlabel="elongation [%]", ylabel=ylab, title=f"{size} bundles")
-            a.legend(fontsize=8)
+            if a.get_legend_handles_labels()[0]:
+                a.legend(fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(os.path.join(dest, name), dpi=90)
