@@ -537,23 +537,28 @@ static PmCase pm_fine_case(PmBc bc, double nu) {
   return c;
 }
 
+/* The fine reference and the coarse interface model of one case, solved and compared. */
+static void pm_fine_vs_coarse(PmBc bc, double nu, double h, PmRun *fi, PmRun *co, PmDiff *d) {
+  PmCase cf = pm_fine_case(bc, nu), cc = cf;
+  cc.h = h;
+  pm_solve(fi, &cf);
+  pm_solve(co, &cc);
+  pm_print_run(fi);
+  pm_print_run(co);
+  assert_int_equal(fi->rc, NS_OK);
+  assert_int_equal(co->rc, NS_OK);
+  pm_compare(fi, co, d);
+  pm_print_diff(co, d);
+}
+
 /* make check: the reduced set at nu = 0.49, h = 50 nm. */
 static void test_interface_1d(void **s) {
   (void)s;
   const PmBc bcs[3] = {PM_STRAIN, PM_STRESS, PM_FREE};
   for (int b = 0; b < 3; b++) {
-    PmCase cf = pm_fine_case(bcs[b], 0.49), cc = cf;
-    cc.h = 50e-9;
     PmRun fi, co;
     PmDiff d;
-    pm_solve(&fi, &cf);
-    pm_solve(&co, &cc);
-    pm_print_run(&fi);
-    pm_print_run(&co);
-    assert_int_equal(fi.rc, NS_OK);
-    assert_int_equal(co.rc, NS_OK);
-    pm_compare(&fi, &co, &d);
-    pm_print_diff(&co, &d);
+    pm_fine_vs_coarse(bcs[b], 0.49, 50e-9, &fi, &co, &d);
     pm_assert_1d(&fi, &co, &d);
     unmake(&fi.f), unmake(&co.f);
   }
@@ -561,18 +566,9 @@ static void test_interface_1d(void **s) {
 
 static void test_interface_smooth(void **s) {
   (void)s;
-  PmCase cf = pm_fine_case(PM_SMOOTH, 0.49), cc = cf;
-  cc.h = 50e-9;
   PmRun fi, co;
   PmDiff d;
-  pm_solve(&fi, &cf);
-  pm_solve(&co, &cc);
-  pm_print_run(&fi);
-  pm_print_run(&co);
-  assert_int_equal(fi.rc, NS_OK);
-  assert_int_equal(co.rc, NS_OK);
-  pm_compare(&fi, &co, &d);
-  pm_print_diff(&co, &d);
+  pm_fine_vs_coarse(PM_SMOOTH, 0.49, 50e-9, &fi, &co, &d);
   assert_true(d.du <= 0.02 && d.dth <= 0.02);
   unmake(&fi.f), unmake(&co.f);
 }

@@ -170,6 +170,26 @@ def table1(rows, dest):
     plt.close(fig)
 
 
+def stretch_table(rows, dest):
+    """Fibre #3 under elongation: potentials at the maxuz / maxV slices, baselines, strains."""
+    lines = ["| scene | peak V maxuz [mV] | peak V maxV [mV] | baseline loaded [mV] | "
+             "baseline after [mV] | PE maxuz [%] | max PE [%] | max Etot [%] |",
+             "|---|---|---|---|---|---|---|---|"]
+    for size in ("small", "big"):
+        for fib in ("un", "my"):
+            for load, _ in STRETCH:
+                for ac in ("ac0", "ac1"):
+                    d = rows.get((size, fib, load, ac))
+                    if d is None:
+                        continue
+                    lines.append("| %s | %.2f | %.2f | %.2f | %.2f | %.3g | %.3g | %.3g |" % (
+                        d["scene"], d["peak_V_maxuz_mV"], d["peak_V_maxV_mV"],
+                        d["baseline_load_maxuz_mV"], d["baseline_post_maxuz_mV"],
+                        100 * d["PE_maxuz"], 100 * d["max_PE"], 100 * d["max_Etot"]))
+    with open(os.path.join(dest, "stretch.md"), "w") as f:
+        f.write("Elongation, fibre #3, from tools/paper_figures.py\n\n" + "\n".join(lines) + "\n")
+
+
 def numbers(rows, dest):
     """Every study number the comparison document quotes, one row per scene (fibre #3)."""
     keys = ["peak_V_mV", "peak_t_ms", "peak_V_maxuz_mV", "peak_t_maxuz_ms", "peak_V_maxV_mV",
@@ -206,6 +226,7 @@ def main():
                   ("max_Etot", "max total strain on fibre #3 [%]"),
                   "At fibre #3's max peak voltage slice (cf. Cinelli et al. Fig. 7)")
     table1(rows, dest)
+    stretch_table(rows, dest)
     numbers(rows, dest)
     print(f"wrote {dest}/fig3_pressure.png fig5_stretch_V.png fig6_peakV_PE.png "
           "fig7_peakV_Etot.png table1.png table1.md paper_numbers.csv")
