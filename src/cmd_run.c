@@ -244,9 +244,12 @@ int cmd_run(int argc, char **argv, const char *self) {
     snprintf(err.msg, sizeof err.msg, "%.900s: writing the output failed (disk full?)", h.tmp);
     rc = NS_ERR_IO;
   }
-  if (!rc && s.output.xdmf && output_write_xdmf(c.out, h.file, &g, &err)) rc = NS_ERR_IO;
+  int xdmf = !rc && s.output.xdmf;
+  if (xdmf && output_write_xdmf(c.out, h.file, &g, &err)) rc = NS_ERR_IO;
   if (!rc && io_commit(&h, &err)) rc = NS_ERR_IO;
   if (rc) io_abort(&h);
+  if (rc && xdmf && access(c.out, F_OK)) /* no sidecar pointing at a file that is not there */
+    output_remove_xdmf(c.out);
   ns_timer_stop(&timers, to);
   summary_free(&sum);
   geometry_destroy(&g);

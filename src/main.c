@@ -2,6 +2,8 @@
 #include <stdio.h>
 #include <string.h>
 
+#include <hdf5.h>
+
 #include "cli.h"
 #include "nervesim/common.h"
 
@@ -20,6 +22,9 @@ static void usage(FILE *f) {
 }
 
 int main(int argc, char **argv) {
+  /* a file whose close failed (disk full) stays open in HDF5; its exit handler would close it
+   * again and crash: every file is closed explicitly, so no handler is needed */
+  H5dont_atexit();
   if (argc < 2) {
     usage(stderr);
     return NS_EXIT_USAGE;

@@ -52,12 +52,22 @@ static void grid_block(FILE *x, const char *h5, const Grid *g, const char *name,
           g->nz, g->ny, g->nx, h5);
 }
 
-int output_write_xdmf(const char *h5_path, hid_t f, const Geometry *g, NsError *err) {
-  char xpath[4200], tmp[4300], base[4096];
-  snprintf(xpath, sizeof xpath, "%s", h5_path);
+static void xdmf_path(const char *h5_path, char *xpath, size_t n) {
+  snprintf(xpath, n - 8, "%s", h5_path);
   char *dot = strrchr(xpath, '.');
   if (dot && !strcmp(dot, ".h5")) *dot = 0;
   strcat(xpath, ".xdmf");
+}
+
+void output_remove_xdmf(const char *h5_path) {
+  char xpath[4200];
+  xdmf_path(h5_path, xpath, sizeof xpath);
+  unlink(xpath);
+}
+
+int output_write_xdmf(const char *h5_path, hid_t f, const Geometry *g, NsError *err) {
+  char xpath[4200], tmp[4300], base[4096];
+  xdmf_path(h5_path, xpath, sizeof xpath);
   snprintf(tmp, sizeof tmp, "%s.tmp", xpath);
   snprintf(base, sizeof base, "%s", h5_path);
   const char *h5 = basename(base); /* the sidecar sits beside the file */

@@ -29,3 +29,5 @@ void output_geometry_summary(NsSummary *s, const Geometry *g);
 int output_write_summary(hid_t f, const NsSummary *s);
 /* XDMF sidecar (path + ".xdmf" with .h5 replaced) describing /grid and every /fields/<n>. */
 int output_write_xdmf(const char *h5_path, hid_t f, const Geometry *g, NsError *err);
+/* Remove the sidecar of h5_path (a run that failed after writing it). */
+void output_remove_xdmf(const char *h5_path);

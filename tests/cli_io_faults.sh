@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# I/O faults: an unwritable output directory and a full disk (a file-size limit makes every
+# write past it fail with EFBIG, as ENOSPC would) give a clear error, exit 3, and leave no
+# output that looks complete; an earlier output survives a failed overwrite with --force.
+set -u
+NS=$(realpath "${1:-build/nervesim}")
+ROOT=$(pwd)
+T=$(mktemp -d /tmp/ns_io_XXXXXX)
+trap 'chmod -R u+w "$T"; rm -rf "$T"' EXIT
+pass=0; fail=0
+ok() { echo "[       OK ] $1"; pass=$((pass + 1)); }
+bad() { echo "[  FAILED  ] $1: $2"; fail=$((fail + 1)); }
+S=("$ROOT/scenes/bundle_electrical.ini" --set scene.t_end_ms=2 --set grid.cells_per_diameter=6
+   --set grid.hz_um=1 --quiet)
+
+msg=$("$NS" run "${S[@]}" -o "$T/no/such/dir/x.h5" 2>&1); rc=$?
+if [ $rc -eq 3 ] && grep -q "no/such/dir" <<<"$msg" && [ -z "$(find "$T" -name '*.h5*')" ]; then
+  ok missing_directory_refused; else bad missing_directory_refused "rc=$rc $msg"; fi
+
+mkdir "$T/ro" && chmod a-w "$T/ro"
+if [ "$(id -u)" != 0 ]; then  # root writes through permissions: only meaningful for users
+  msg=$("$NS" run "${S[@]}" -o "$T/ro/x.h5" 2>&1); rc=$?
+  [ $rc -eq 3 ] && grep -q "ro/x.h5" <<<"$msg" && [ -z "$(ls "$T/ro")" ] && ok readonly_directory_refused \
+    || bad readonly_directory_refused "rc=$rc $msg"
+fi
+
+# a full disk: 64 KiB is far less than the output (about 0.5 MiB)
+msg=$(ulimit -f 64; trap '' XFSZ; "$NS" run "${S[@]}" -o "$T/full.h5" 2>&1); rc=$?
+if [ $rc -eq 3 ] && grep -qi "fail\|disk\|write" <<<"$msg" && [ ! -e "$T/full.h5" ] && [ ! -e "$T/full.h5.tmp" ]; then
+  ok disk_full_no_output; else bad disk_full_no_output "rc=$rc $msg; $(ls "$T")"; fi
+
+# an earlier complete output survives a --force rerun that fails on the full disk
+"$NS" run "${S[@]}" -o "$T/keep.h5" >/dev/null 2>&1; sum0=$(md5sum <"$T/keep.h5")
+msg=$(ulimit -f 64; trap '' XFSZ; "$NS" run "${S[@]}" --force -o "$T/keep.h5" 2>&1); rc=$?
+if [ $rc -eq 3 ] && [ "$(md5sum <"$T/keep.h5")" = "$sum0" ] && [ ! -e "$T/keep.h5.tmp" ]; then
+  ok earlier_output_survives_failed_force; else bad earlier_output_survives_failed_force "rc=$rc $msg"; fi
+
+echo "$pass passed, $fail failed"
+[ $fail -eq 0 ]
