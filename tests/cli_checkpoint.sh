@@ -45,14 +45,18 @@ same "$T/a/r.h5" "$T/b/r.h5" coupled_resume_bit_identical
 [ ! -e "$T/b/r.ckpt.h5" ] && ok completed_run_removes_checkpoint || bad completed_run_removes_checkpoint "left"
 
 # (2) a real SIGINT once the first periodic checkpoint exists (job control: the background run
-# gets SIGINT's default disposition instead of the ignored one).
+# gets SIGINT's default disposition instead of the ignored one). A shell started with SIGINT
+# ignored (nohup, a background CI job) cannot give it back to its children: then SIGTERM.
+sig=INT code=130
+ign=$(awk '/^SigIgn/ {print $2}' /proc/$$/status 2>/dev/null)
+if [ -n "$ign" ] && (( (16#$ign & 2) != 0 )); then sig=TERM code=143; fi
 set -m
 "$NS" run "$S" "${C[@]}" -o "$T/c/r.h5" --checkpoint-every-ms 0.25 2>"$T/c/err" &
 pid=$!
 for _ in $(seq 400); do [ -f "$T/c/r.ckpt.h5" ] && break; sleep 0.025; done
-kill -INT $pid; wait $pid; rc=$?
+kill -$sig $pid; wait $pid; rc=$?
 set +m
-if [ $rc -eq 130 ] && grep -q "stopped by SIGINT" "$T/c/err"; then
+if [ $rc -eq $code ] && grep -q "stopped by SIG$sig" "$T/c/err"; then
   (cd "$ROOT" && eval "$(resume_cmd "$T/c/err")" --quiet) 2>>"$T/c/err"
   same "$T/a/r.h5" "$T/c/r.h5" sigint_resume_bit_identical
 else bad sigint_resume_bit_identical "rc=$rc $(cat "$T/c/err")"; fi
