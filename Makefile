@@ -67,7 +67,7 @@ TEST_BIN := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC))
 BENCH_SRC:= $(wildcard perf/bench_*.c)
 BENCH_BIN:= $(patsubst perf/%.c,$(BUILD)/perf/%,$(BENCH_SRC))
 
-.PHONY: all check verify bench run deps format clean tidy info depcheck docs fuzz workprecision
+.PHONY: all check verify bench run deps format clean tidy info depcheck docs fuzz workprecision memcheck
 .SECONDARY:
 
 all: depcheck $(BIN)
@@ -103,6 +103,16 @@ check: depcheck $(BIN) $(TEST_BIN)
 verify: depcheck $(BIN) $(TEST_BIN)
 	@OMP_NUM_THREADS=$(THREADS) BUILD=$(BUILD) PYTHON=$(PYTHON) NS_VERIFY=1 bash tests/run.sh $(TEST_BIN)
 	$(MAKE) fuzz FUZZ_SECONDS=$(FUZZ_SECONDS)
+	$(MAKE) memcheck
+
+# valgrind memcheck on a small coupled scene (load, action potential, piezo re-solves). Built
+# without AVX-512 (valgrind 3.19 cannot decode it) into build/vg; part of verify.
+memcheck: depcheck
+	$(MAKE) BUILD=build/vg CFLAGS="-O1 -g -march=x86-64-v3" build/vg/nervesim
+	valgrind --error-exitcode=9 --leak-check=full --errors-for-leak-kinds=definite \
+	  build/vg/nervesim run scenes/paper/small_un_s5_ac0.ini --set scene.t_end_ms=2.5 \
+	  --set load.on_ms=1 --set stimulus.start_ms=1.2 --set grid.hz_um=2 --threads 1 --quiet \
+	  -o build/vg/memcheck.h5 --force
 
 bench: depcheck $(BIN) $(BENCH_BIN)
 	@BUILD=$(BUILD) PYTHON=$(PYTHON) bash perf/run.sh $(BENCH_BIN)

@@ -35,5 +35,7 @@ msg=$(ulimit -f 64; trap '' XFSZ; "$NS" run "${S[@]}" --force -o "$T/keep.h5" 2>
 if [ $rc -eq 3 ] && [ "$(md5sum <"$T/keep.h5")" = "$sum0" ] && [ ! -e "$T/keep.h5.tmp" ]; then
   ok earlier_output_survives_failed_force; else bad earlier_output_survives_failed_force "rc=$rc $msg"; fi
 
-echo "$pass passed, $fail failed"
+echo "[==========] $((pass + fail)) test(s) run."
+echo "[  PASSED  ] $pass test(s)."
+[ $fail -gt 0 ] && echo "[  FAILED  ] $fail test(s), listed above."
 [ $fail -eq 0 ]
