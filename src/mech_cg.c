@@ -236,10 +236,13 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
   long it = 0, evals = 0;
   double alpha_prev = 1.0, res = INFINITY, rz_old = 0.0, r0;
   int fresh, since_restart = 0, want_coarse = st->p.qs_cg_coarse;
-  CgCoarse cl, *cc = &cl;
-  memset(&cl, 0, sizeof cl);
+  CgCoarse cc;
+  memset(&cc, 0, sizeof cc);
   double *z = ns_alloc_double(n3), *usave = want_coarse ? ns_alloc_double(n3) : NULL;
-  if (want_coarse && coarse_init(&cl, st) != NS_OK) want_coarse = 0;
+  if (want_coarse && coarse_init(&cc, st) != NS_OK) {
+    coarse_free(&cc);
+    want_coarse = 0;
+  }
   int rc = NS_OK;
   if (!z || (want_coarse && !usave)) goto fail;
   memset(d, 0, n3 * sizeof(double));
@@ -266,13 +269,13 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
       continue;
     }
     if (evals >= st->p.qs_max_iter) break;
-    if (want_coarse && !cc->on && fresh) {  /* the start needs work: build the coarse level */
+    if (want_coarse && !cc.on && fresh) {  /* the start needs work: build the coarse level */
       want_coarse = 0;
-      rc = coarse_build(cc, st, lam, rg, usave, &evals);
+      rc = coarse_build(&cc, st, lam, rg, usave, &evals);
       if (rc != NS_OK) goto fail;
     }
     /* Polak-Ribiere(+): beta = z.(r - r_old) / (z_old.r_old), z = P r */
-    precondition(cc, st, rg, z);
+    precondition(&cc, st, rg, z);
     const double rz = dot_free(st, z, rg), zro = dot_free(st, z, ro);
     double beta = 0.0;
     if (rz_old > 0 && since_restart < restart) beta = fmax(0.0, (rz - zro) / rz_old);
@@ -324,7 +327,7 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
       if (dKd <= 0) rz_old = 0.0;
     }
   }
-  ns_free(z), ns_free(usave), coarse_free(&cl);
+  ns_free(z), ns_free(usave), coarse_free(&cc);
   *iters = evals;
   *res_out = res;
   if (!(res <= st->p.qs_tol_force)) {
@@ -335,7 +338,7 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
   }
   return NS_OK;
 fail:
-  ns_free(z), ns_free(usave), coarse_free(&cl);
+  ns_free(z), ns_free(usave), coarse_free(&cc);
   *iters = evals;
   *res_out = INFINITY;
   snprintf(st->errmsg, sizeof st->errmsg, "mech: CG failed at t=%g s, load %g", t_s, lam);
