@@ -275,11 +275,7 @@ static void eig_predictor(MechState *st, double lam) {
   if (!(den > 0)) return;
   MechHexSums hs;
   if (mech_internal_residual(st, lam, 0, 0.0, &hs) != NS_OK) return;
-  double rr = 0.0;
-  for (ptrdiff_t n = 0; n < st->nnode; n++)
-    for (int c = 0; c < 3; c++)
-      if (!(st->bc[n] & (1u << c))) rr += st->r[c * st->ns + n] * st->r[c * st->ns + n];
-  st->cg_r0_hint = sqrt(rr);
+  st->cg_r0_hint = sqrt(mech_internal_dot_free(st, st->r, st->r));
   const double a = num / den;
   for (ptrdiff_t i = 0; i < n3; i++) st->u[i] = st->u_n[i] + a * (st->u_n[i] - st->u_nm1[i]);
 }

@@ -22,7 +22,7 @@
 #include "mech_internal.h"
 
 /* free-component dot products */
-static double dot_free(const MechState *st, const double *a, const double *b) {
+double mech_internal_dot_free(const MechState *st, const double *a, const double *b) {
   const ptrdiff_t ns = st->ns, nn = st->nnode;
   double s = 0.0;
   for (int c = 0; c < 3; c++) {
@@ -251,10 +251,10 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
   if (rc != NS_OK) goto fail;
   memcpy(rg, st->r, n3 * sizeof(double));
   fresh = 1;
-  r0 = sqrt(dot_free(st, rg, rg));  /* no load, no reaction (pure eigenstrain): relative drop */
+  r0 = sqrt(mech_internal_dot_free(st, rg, rg));  /* no load, no reaction (pure eigenstrain): relative drop */
   r0 = fmax(r0, st->cg_r0_hint);     /* measured before a predictor moved u */
   for (;;) {
-    const double rr = dot_free(st, rg, rg);
+    const double rr = mech_internal_dot_free(st, rg, rg);
     if (!isfinite(rr)) goto fail;
     const double fref = fmax(mech_internal_force_scale(st), r0);
     const double rel = sqrt(rr) / fmax(fref, 1e-300);
@@ -276,7 +276,7 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
     }
     /* Polak-Ribiere(+): beta = z.(r - r_old) / (z_old.r_old), z = P r */
     precondition(&cc, st, rg, z);
-    const double rz = dot_free(st, z, rg), zro = dot_free(st, z, ro);
+    const double rz = mech_internal_dot_free(st, z, rg), zro = mech_internal_dot_free(st, z, ro);
     double beta = 0.0;
     if (rz_old > 0 && since_restart < restart) beta = fmax(0.0, (rz - zro) / rz_old);
     if (beta == 0.0) since_restart = 0;
@@ -307,7 +307,7 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
     }
     it++;
     if (rc != NS_OK) goto fail;
-    const double dKd = -(dot_free(st, st->r, d) - rd) / s;
+    const double dKd = -(mech_internal_dot_free(st, st->r, d) - rd) / s;
     double alpha = dKd > 0 ? rd / dKd : 2.0 * s;  /* negative curvature: step on, restart */
     if (!isfinite(alpha)) goto fail;
     if (alpha > 1e3 * s) alpha = 1e3 * s;

@@ -25,6 +25,8 @@ int mech_internal_residual(MechState *st, double lam, int flags, double dt, Mech
  * *iters and V-cycles in *cycles; NS_ERR_NUMERIC when it does not converge. */
 int mech_mg_solve(MechState *st, double lam, double t_s, long *iters, long *cycles);
 void mech_mg_free(MechState *st);
+/* sum over the free (unconstrained) components of a . b, in a fixed order (src/mech_cg.c) */
+double mech_internal_dot_free(const MechState *st, const double *a, const double *b);
 /* Nonlinear PCG solve of one increment from the prepared start u (src/mech_cg.c), masses set:
  * force evaluations in *iters, final relative residual; NS_ERR_NUMERIC when it fails. */
 int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *res_out);
