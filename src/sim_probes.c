@@ -5,7 +5,9 @@
  * - maxuz: the same for the axial displacement (Figs 5 and 6: "the node of maximum displacement
  *   along the bundle axis");
  * - maxV: the slice with the highest potential over the run (Fig. 7).
- * Ties go to the lowest slice index. Without a loading window the last sample is used. */
+ * Displacement slices within 0.1 % of the largest are tied and go to the one nearest the middle
+ * of the bundle; other ties to the lowest index. Without a loading window the last sample is
+ * used. */
 #include "sim_probes.h"
 
 #include <math.h>
@@ -23,11 +25,18 @@ static int loaded_sample(const double *t, int n, double on, double off) {
   return s;
 }
 
+/* Slices within 0.1 % of the largest magnitude are tied (a uniform stretch leaves them equal
+ * to the solver's tolerance, and noise would pick one): the tie goes to the slice nearest the
+ * middle of the bundle, the lower one of two. */
 static int argmax_abs_at(const double *q, int nz, int cap, int s) {
-  int best = 0;
-  for (int k = 1; k < nz; k++)
-    if (fabs(q[(ptrdiff_t)k * cap + s]) > fabs(q[(ptrdiff_t)best * cap + s])) best = k;
-  return best;
+  double m = 0.0;
+  for (int k = 0; k < nz; k++) m = fmax(m, fabs(q[(ptrdiff_t)k * cap + s]));
+  int best = -1;
+  for (int k = 0; k < nz; k++)
+    if (fabs(q[(ptrdiff_t)k * cap + s]) >= (1.0 - 1e-3) * m &&
+        (best < 0 || abs(2 * k - (nz - 1)) < abs(2 * best - (nz - 1))))
+      best = k;
+  return best < 0 ? 0 : best;
 }
 
 /* Sample of the largest value of row[0..n). */
