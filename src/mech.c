@@ -75,6 +75,7 @@ int mech_create(MechState *st, const Grid *g, const MechParams *p, const uint8_t
   ok &= !!(st->minv = ns_alloc_double(st->ns));
   ok &= !!(st->mass = ns_alloc_double(st->ns));
   ok &= !!(st->diag = ns_alloc_double(st->ns));
+  ok &= !!(st->cg_coarse = ns_alloc_double(mech_internal_cg_coarse_size(g)));
   ok &= !!(st->bc = ns_alloc_bytes((size_t)st->ns));
   ok &= !!(st->region = ns_alloc_bytes((size_t)st->cs));
   ok &= !!(st->layer_sums = ns_alloc_double((ptrdiff_t)g->nz * MECH_KSUM));
@@ -108,7 +109,7 @@ void mech_destroy(MechState *st) {
   void *ptrs[] = {st->u, st->v, st->r, st->rprev, st->u_n, st->u_nm1, st->r_n, st->fext,
                   st->fext_n, st->frel, st->cg_rold, st->sig, st->sig_n, st->eig, st->eig_n, st->be, st->be_n,
                   st->deig_prev, st->ep, st->ep_n, st->q, st->q_n, st->rho_cell, st->minv, st->mass, st->diag,
-                  st->bc, st->region, st->layer_sums, st->rpart, st->bnd};
+                  st->bc, st->region, st->layer_sums, st->rpart, st->bnd, st->cg_coarse};
   for (size_t i = 0; i < sizeof ptrs / sizeof *ptrs; i++) ns_free(ptrs[i]);
   mech_internal_history_free(&st->hist);
   mech_mg_free(st);
@@ -223,10 +224,24 @@ static void set_masses(MechState *st) {
   for (ptrdiff_t n = 0; n < st->nnode; n++) st->minv[n] = 1.0 / (s * st->diag[n] + 1e-300);
 }
 
+/* u += scale * e_c (X_c + base_c) on the free components: a homogeneous stretch e of the
+ * configuration X + base about the origin (fixed in x, y; the z = 0 face is held). */
+static void add_homogeneous(MechState *st, const double e[3], const double *base, double scale) {
+  const Grid *g = st->g;
+  const ptrdiff_t ns = st->ns, nx1 = g->nx + 1, ny1 = g->ny + 1;
+  for (ptrdiff_t n = 0; n < st->nnode; n++) {
+    const int i = (int)(n % nx1), j = (int)((n / nx1) % ny1), k = (int)(n / (nx1 * ny1));
+    const double X[3] = {g->xn[i] - g->xn[0], g->yn[j] - g->yn[0], g->zn[k] - g->zn[0]};
+    for (int c = 0; c < 3; c++)
+      if (!(st->bc[n] & (1u << c))) st->u[c * ns + n] += scale * e[c] * (X[c] + base[c * ns + n]);
+  }
+}
+
 /* Homogeneous (affine) response of a uniform block to a load-factor change dl, added to u:
- * axial stretch e = dl top / L with the lateral contraction (1 + e)^-nu - 1, or lateral
- * pressure p: e_xx = e_yy = -(1 - nu) p / E, e_zz = 2 nu p / E; volume-averaged E and nu.
- * Exact for one material, a predictor that leaves only the heterogeneity to the solver. */
+ * axial stretch e = dl top / L (L the current length) with the lateral contraction
+ * (1 + e)^-nu - 1, or lateral pressure p: e_xx = e_yy = -(1 - nu) p / E, e_zz = 2 nu p / E;
+ * volume-averaged E and nu. Exact for one material, a predictor that leaves only the
+ * heterogeneity to the solver. */
 static void affine_predictor(MechState *st, double dl) {
   const Grid *g = st->g;
   double E = 0, nu = 0, V = 0;
@@ -240,7 +255,7 @@ static void affine_predictor(MechState *st, double dl) {
     V += v;
   }
   E /= V, nu /= V;
-  const double L = g->zn[g->nz] - g->zn[0];
+  const double L = g->zn[g->nz] - g->zn[0] + st->lambda_n * st->p.load.end_displacement_m;
   double ex = 0, ez = 0;
   if (st->p.load.stretch) {
     ez = dl * st->p.load.end_displacement_m / L;
@@ -249,14 +264,52 @@ static void affine_predictor(MechState *st, double dl) {
     const double pr = dl * st->p.load.pressure_Pa;
     ex = -(1 - nu) * pr / E, ez = 2 * nu * pr / E;
   }
-  const ptrdiff_t ns = st->ns;
-  for (ptrdiff_t n = 0; n < st->nnode; n++) {
-    const ptrdiff_t nx1 = g->nx + 1, ny1 = g->ny + 1;
-    const int i = (int)(n % nx1), j = (int)((n / nx1) % ny1), k = (int)(n / (nx1 * ny1));
-    const double e[3] = {ex, ex, ez}, X[3] = {g->xn[i] - g->xn[0], g->yn[j] - g->yn[0], g->zn[k] - g->zn[0]};
+  const double e[3] = {ex, ex, ez};
+  add_homogeneous(st, e, st->u_n, 1.0);
+}
+
+/* The last increment's stretch of the bounding box per axis, e_c = mean over the far face
+ * (x = Lx, y = Ly, z = Lz) of (u_n - u_nm1)_c over the face's position at u_nm1. */
+static void last_stretch(const MechState *st, double e[3]) {
+  const Grid *g = st->g;
+  const ptrdiff_t ns = st->ns, nx1 = g->nx + 1, ny1 = g->ny + 1;
+  const double ext[3] = {g->xn[g->nx] - g->xn[0], g->yn[g->ny] - g->yn[0],
+                         g->zn[g->nz] - g->zn[0]};
+  double du[3] = {0, 0, 0}, ub[3] = {0, 0, 0}, cnt[3] = {0, 0, 0};
+  for (ptrdiff_t b = 0; b < st->nbnd; b++) {
+    const ptrdiff_t n = st->bnd[b];
+    const int far[3] = {(int)(n % nx1) == g->nx, (int)((n / nx1) % ny1) == g->ny,
+                        (int)(n / (nx1 * ny1)) == g->nz};
     for (int c = 0; c < 3; c++)
-      if (!(st->bc[n] & (1u << c))) st->u[c * ns + n] += e[c] * X[c];
+      if (far[c]) {
+        du[c] += st->u_n[c * ns + n] - st->u_nm1[c * ns + n];
+        ub[c] += st->u_nm1[c * ns + n];
+        cnt[c] += 1;
+      }
   }
+  for (int c = 0; c < 3; c++) e[c] = cnt[c] > 0 ? (du[c] / cnt[c]) / (ext[c] + ub[c] / cnt[c]) : 0.0;
+}
+
+/* Predictor from the last increment scaled by sx: its homogeneous part extrapolated in log
+ * strain (the lateral/axial ratio kept: elastic nu or plastic incompressibility alike; the
+ * driven end's stretch exact), its remainder (the heterogeneity) linearly. Extrapolating the
+ * whole field linearly leaves a second-order volume error that a near-incompressible block
+ * turns into residuals as large as the reaction (measured: relative residual 1.0 at the start
+ * of each 1.9 % elastic step of a 25 % stretch). */
+static void extrapolate_predictor(MechState *st, double lam, double lam0, double sx) {
+  const ptrdiff_t n3 = 3 * st->ns;
+  double ep[3], en[3], s = sx;
+  last_stretch(st, ep);
+  if (st->p.load.stretch && !st->released && fabs(ep[2]) > 1e-14) {
+    const Grid *g = st->g;
+    const double top = st->p.load.end_displacement_m;
+    const double ez = (lam - lam0) * top / (g->zn[g->nz] - g->zn[0] + lam0 * top);
+    s = log1p(ez) / log1p(ep[2]);
+  }
+  for (int c = 0; c < 3; c++) en[c] = expm1(s * log1p(ep[c]));
+  for (ptrdiff_t i = 0; i < n3; i++) st->u[i] = st->u_n[i] + sx * (st->u_n[i] - st->u_nm1[i]);
+  add_homogeneous(st, ep, st->u_nm1, -sx);
+  add_homogeneous(st, en, st->u_n, 1.0);
 }
 
 /* A re-solve at a fixed load after a re-solve at the same load (piezo drive): the response is
@@ -324,15 +377,17 @@ static int solve_increment(MechState *st, double lam, double t_s, long *iters, l
     sx = (lam - lam0) / (lam0 - st->lambda_prev);
   else if (trial && lam != lam0 && st->lambda_prev != lam0 && st->lambda_n != 0.0)
     sx = (lam - lam0) / (lam0 - st->lambda_prev);  /* elastic trial: reversal is linear too */
-  else if (!st->have_prev_inc && lam != lam0 && !st->released)
-    affine = 1;  /* first step: the homogeneous solution of the block as predictor */
+  if (sx == 0.0 && lam != lam0 && !st->released)
+    affine = 1;  /* first load step (maybe after piezo re-solves): the block's homogeneous
+                    solution as predictor */
   for (int c = 0; c < 3; c++)
     for (ptrdiff_t n = 0; n < nn; n++) {
       ptrdiff_t i = c * ns + n;
-      if (!keep_u) st->u[i] = st->u_n[i] + sx * (st->u_n[i] - st->u_nm1[i]);
+      if (!keep_u) st->u[i] = st->u_n[i];
       st->v[i] = 0.0;
       st->rprev[i] = 0.0;
     }
+  if (sx != 0.0 && !keep_u) extrapolate_predictor(st, lam, lam0, sx);
   if (affine && !keep_u) affine_predictor(st, lam - lam0);
   st->cg_r0_hint = 0.0;
   st->extra_flags = lam == lam0 && st->p.eig_elastic ? MECH_K_ELASTIC : 0;
@@ -348,7 +403,9 @@ static int solve_increment(MechState *st, double lam, double t_s, long *iters, l
   if (st->p.qs_solver == MECH_QS_CG) {
     long evals = 0;
     double res = INFINITY;
-    set_masses(st);
+    /* an elastic re-solve on the stiffness of the last one keeps its masses with its coarse
+     * level (mech_cg.c): the Gershgorin pass costs more than a force evaluation */
+    if (!((st->extra_flags & MECH_K_ELASTIC) && st->cg_coarse_ok)) set_masses(st);
     int rc = mech_cg_solve(st, lam, t_s, &evals, &res);
     *iters = evals;
     if (rc == NS_OK) {

@@ -43,8 +43,8 @@ double mech_internal_dot_free(const MechState *st, const double *a, const double
  * two-level additive Schwarz), Kc = Phi^T K Phi the Galerkin coarse stiffness at the start of the
  * increment, built by secant probes: hats three levels apart share no element, so one probe per
  * (component, polynomial, hat colour) = 54 force evaluations gives all of Kc. Kc is factorised
- * LDL^T without pivoting; a pivot <= 1e-8 of the largest diagonal (the rigid rotation about z,
- * free in these supports, or a non-positive direction) drops its mode. */
+ * LDL^T without pivoting; a pivot <= 1e-8 of the largest diagonal (a non-positive direction)
+ * drops its mode. Piezo re-solves elastic about one state share Kc (MechState.cg_coarse). */
 #define CG_NZC 12
 #define CG_NP 6
 #define CG_MAXC (3 * CG_NP * (CG_NZC + 1))
@@ -117,6 +117,11 @@ static void coarse_prolong(const CgCoarse *cc, const MechState *st, const double
         }
       }
   }
+}
+
+ptrdiff_t mech_internal_cg_coarse_size(const Grid *g) {
+  const ptrdiff_t nc = 3 * CG_NP * ((g->nz < CG_NZC ? g->nz : CG_NZC) + 1);
+  return nc * nc;
 }
 
 static int coarse_init(CgCoarse *cc, const MechState *st) {
@@ -245,6 +250,15 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
   }
   int rc = NS_OK;
   if (!z || (want_coarse && !usave)) goto fail;
+  /* piezo re-solves elastic about a fixed state all have the same stiffness: the coarse level
+   * built by the first serves the rest (any other solve invalidates it) */
+  const int reuse = (st->extra_flags & MECH_K_ELASTIC);
+  if (!reuse) st->cg_coarse_ok = 0;
+  if (want_coarse && reuse && st->cg_coarse_ok) {
+    memcpy(cc.L, st->cg_coarse, (size_t)cc.nc * cc.nc * sizeof(double));
+    cc.on = 1;
+    want_coarse = 0;
+  }
   memset(d, 0, n3 * sizeof(double));
   rc = mech_internal_residual(st, lam, 0, 0.0, &hs);
   evals++;
@@ -273,6 +287,10 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
       want_coarse = 0;
       rc = coarse_build(&cc, st, lam, rg, usave, &evals);
       if (rc != NS_OK) goto fail;
+      if (reuse && cc.on) {
+        memcpy(st->cg_coarse, cc.L, (size_t)cc.nc * cc.nc * sizeof(double));
+        st->cg_coarse_ok = 1;
+      }
     }
     /* Polak-Ribiere(+): beta = z.(r - r_old) / (z_old.r_old), z = P r */
     precondition(&cc, st, rg, z);

@@ -58,6 +58,8 @@ int mech_state_io(MechState *st, CkptIO *io, const char *group) {
       CKPT_VAL("dt_s", &st->dt_s), CKPT_VAL("dt_prev_s", &st->dt_prev_s),
       CKPT_VAL("dt_limit", &st->dt_limit), CKPT_VAL("dt_cell", &st->dt_cell),
       CKPT_VAL("steps", &st->steps), CKPT_VAL("history_n", &h->n),
+      CKPT_ARR("cg_coarse", st->cg_coarse, (size_t)mech_internal_cg_coarse_size(st->g)),
+      CKPT_VAL("cg_coarse_ok", &st->cg_coarse_ok),
   };
   int rc = ckpt_table(io, group, t, sizeof t / sizeof *t);
   if (rc) return rc;

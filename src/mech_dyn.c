@@ -30,6 +30,11 @@ void mech_internal_setup_bc(MechState *st) {
         if (k == nz && st->p.load.stretch) st->bc[n] |= 4u | MECH_BC_DRIVEN;
       }
   st->bc[0] |= 7u;  /* encastre origin */
+  /* and the rigid rotation about z: the rollers and the origin leave it free, a near-null mode
+   * that a pre-stressed plastic body turns non-convex (finite-rotation strain), where CG
+   * wanders; one in-plane component at the x end of the origin's edge fixes it, statically
+   * determinate (no reaction in an equilibrated state) */
+  st->bc[grid_node_index(nx, ny, nx, 0, 0)] |= 2u;
 }
 
 void mech_constrain_node(MechState *st, ptrdiff_t node, unsigned mask) {

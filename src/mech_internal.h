@@ -30,3 +30,5 @@ double mech_internal_dot_free(const MechState *st, const double *a, const double
 /* Nonlinear PCG solve of one increment from the prepared start u (src/mech_cg.c), masses set:
  * force evaluations in *iters, final relative residual; NS_ERR_NUMERIC when it fails. */
 int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *res_out);
+/* Entries of the CG coarse-level matrix for this grid (the size of MechState.cg_coarse). */
+ptrdiff_t mech_internal_cg_coarse_size(const Grid *g);

@@ -253,6 +253,49 @@ static void test_hard_thin_layer(void **s) {
   }
 }
 
+/* The plastic step stretch of the paper's scenes (25 %, step load, force release) on a
+ * bundle-sized homogeneous block: the predictors make its elastic steps nearly free and keep
+ * the unloading CG converging (session 2: the elastic steps took 400-2000 evaluations each,
+ * the unloading did not converge: a free rigid rotation about z and a linear extrapolation
+ * whose second-order volume error a nu = 0.49 block turns into reaction-sized residuals). */
+static void test_plastic_step_cost(void **s) {
+  (void)s;
+  MechParams p;
+  mech_params_default(&p);
+  const double L = 10e-6;
+  p.load.stretch = 1, p.load.end_displacement_m = 0.25 * L;
+  p.load.on_s = 1e-3, p.load.off_s = 2e-3;
+  Fix f;
+  make_block(&f, 8, 8, 20, 1.6e-6, 1.6e-6, L, &p, NULL);
+  MechState *st = &f.st;
+  MechSolveInfo up, down;
+  assert_int_equal(mech_advance(st, 1.5e-3, &up), NS_OK);
+  double epmax = 0;
+  for (ptrdiff_t c = 0; c < st->ncell; c++) epmax = fmax(epmax, st->ep_n[c]);
+  assert_int_equal(mech_advance(st, 2.5e-3, &down), NS_OK);
+  /* rigid rotation about z: mean tangential displacement of the top face about the axis */
+  const Grid *g = st->g;
+  double rot = 0, cnt = 0, cx = 0.5 * g->xn[g->nx], cy = 0.5 * g->yn[g->ny];
+  for (int j = 0; j <= g->ny; j++)
+    for (int i = 0; i <= g->nx; i++) {
+      ptrdiff_t n = grid_node_index(g->nx, g->ny, i, j, g->nz);
+      double x = g->xn[i] - cx, y = g->yn[j] - cy, r2 = x * x + y * y;
+      if (r2 == 0) continue;
+      rot += (x * st->u[st->ns + n] - y * st->u[n]) / r2, cnt++;
+    }
+  rot /= cnt;
+  printf("  25 %% step stretch, 8x8x20: load %d increments, %ld evaluations (max %ld); unload %d "
+         "increments, %ld evaluations; max ep %.3f; rotation %.1e rad\n", up.increments,
+         up.iterations, up.max_iter_increment, down.increments, down.iterations, epmax, rot);
+  assert_true(epmax > 0.004);  /* plastic: log strain 0.22 past the yield strain 0.21 */
+  /* elastic steps converge from the predictor in a few CG steps; the plastic increments and
+   * the two solves at first yield carry the cost (a coarse-level build is 54 evaluations) */
+  assert_true(up.iterations < 150 * up.increments);
+  assert_true(down.iterations < 150 * down.increments);
+  assert_true(fabs(rot) < 1e-7);
+  unmake(&f);
+}
+
 /* Hourglass energy on a bundle-like stretch: block with a softer cylindrical ICM region. */
 static void test_hourglass_bundle(void **s) {
   (void)s;
@@ -284,6 +327,6 @@ int main(void) {
       cmocka_unit_test(test_uniaxial_jaumann), cmocka_unit_test(test_uniaxial_log),
       cmocka_unit_test(test_pressure), cmocka_unit_test(test_iteration_growth),
       cmocka_unit_test(test_hard_stretch_nu499), cmocka_unit_test(test_hard_thin_layer),
-      cmocka_unit_test(test_hourglass_bundle)};
+      cmocka_unit_test(test_hourglass_bundle), cmocka_unit_test(test_plastic_step_cost)};
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

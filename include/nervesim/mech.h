@@ -298,6 +298,8 @@ typedef struct {
   struct MechMG *mg;   /* FAS hierarchy (src/mech_mg.c), built on first use */
   double cg_r0_hint;    /* residual norm at the committed state before a predictor (0 = none) */
   int extra_flags;      /* MECH_K_* added to every evaluation of the present increment */
+  double *cg_coarse;    /* factorised CG coarse level kept between elastic piezo re-solves */
+  int cg_coarse_ok;     /* 1: cg_coarse holds the level of the present (elastic) stiffness */
   /* scratch */
   double *layer_sums, *rpart, *diag;
   char errmsg[256];
