@@ -67,7 +67,7 @@ TEST_BIN := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC))
 BENCH_SRC:= $(wildcard perf/bench_*.c)
 BENCH_BIN:= $(patsubst perf/%.c,$(BUILD)/perf/%,$(BENCH_SRC))
 
-.PHONY: all check verify bench run deps format clean tidy info depcheck docs fuzz workprecision memcheck
+.PHONY: paper-checks all check verify bench run deps format clean tidy info depcheck docs fuzz workprecision memcheck
 .SECONDARY:
 
 all: depcheck $(BIN)
@@ -104,6 +104,13 @@ verify: depcheck $(BIN) $(TEST_BIN)
 	@OMP_NUM_THREADS=$(THREADS) BUILD=$(BUILD) PYTHON=$(PYTHON) NS_VERIFY=1 bash tests/run.sh $(TEST_BIN)
 	$(MAKE) fuzz FUZZ_SECONDS=$(FUZZ_SECONDS)
 	$(MAKE) memcheck
+	$(MAKE) paper-checks
+
+# The paper's 56-scene study (resumable: finished scenes are kept) and the checks of
+# tools/paper_checks.py on its outputs; about 10 minutes on 2 cores when nothing is finished.
+paper-checks: depcheck $(BIN)
+	$(BIN) sweep scenes/paper/study.ini -j 2 --threads 1
+	$(PYTHON) tools/paper_checks.py out/paper
 
 # valgrind memcheck on a small coupled scene (load, action potential, piezo re-solves). Built
 # without AVX-512 (valgrind 3.19 cannot decode it) into build/vg; part of verify.
