@@ -246,6 +246,9 @@ static const NsKey KEYS[] = {
      "", "gates: Rush-Larsen, forward Euler, or the Strang-split second-order variant"},
     {"numerics", "fast_kernels", NS_KEY_BOOL, OFF(numerics.fast_kernels), "true", 0, 1, NULL, "",
      "use the fast-math (vectorised exp) membrane kernel; false = strict IEEE twin"},
+    {"numerics", "settle_ms", NS_KEY_DOUBLE, OFF(numerics.settle_ms), "50", 0, 1e4, NULL, "ms",
+     "before t = 0 the electrical state relaxes this long unstimulated and uncoupled, from each "
+     "slice's own rest to the cable's (myelinated fibres: nodes and internodes differ)"},
     {"numerics", "current_coupling", NS_KEY_ENUM, OFF(numerics.current_coupling), "auto", 0,
      0, "explicit|linearized|auto", "",
      "ionic current in the cable step: explicit = frozen at the step start (first order); "

@@ -230,6 +230,29 @@ static int cable_from_geometry(Cable *c, const Scene *s, const Geometry *g, cons
   return rc;
 }
 
+/* Each slice starts at its own membrane's rest, which is not the coupled cable's when slices
+ * differ: a myelinated fibre's internode slices (passive, -54.4 mV) against its nodes (-65 mV)
+ * gave a 10 mV transient over the first milliseconds and 0.04 mV of drift still at 20 ms, under
+ * the load's onset and the first stimulus. So the scene's own stepping runs settle_ms before
+ * t = 0, unstimulated and before any coupling exists (uniform fibres are at rest already and
+ * do not move: measured drift 0 over 140 ms). */
+static int settle(Elec *e, double settle_ms, NsError *err) {
+  const long n = (long)ceil(settle_ms / e->dt - 1e-9);
+  const int stim = e->have_stim;
+  NsTimers tm = {0};
+  e->have_stim = 0;
+  int rc = NS_OK;
+  for (long i = 0; i < n && !rc; i++) rc = elec_step(e, (double)(i - n) * e->dt, &tm, err);
+  e->have_stim = stim;
+  e->steps = 0;
+  if (rc) {
+    char m[NS_ERR_MAX];
+    snprintf(m, sizeof m, "%s", err->msg);
+    ns_err(err, "settling to rest before t = 0 (numerics.settle_ms): %s", m);
+  }
+  return rc;
+}
+
 /* Node capacitance per area and membrane area from the slice's patches. */
 static int node_membrane(const Elec *e, double **cm_node, double **area_node) {
   int nf = e->g->bundle.nfibre, nz = e->nz;
@@ -348,6 +371,7 @@ int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
   membrane_state_set_steady(&e->ms, &e->mp, e->v_patch);
   if ((rc = setup_stimulus(e, s, err))) return rc;
   if (e->method == CABLE_EXPLICIT && (rc = cable_check_dt(&e->cable, e->dt, err))) return rc;
+  if ((rc = settle(e, s->numerics.settle_ms, err))) return rc;
   return setup_probes(e, s);
 }
 

@@ -18,10 +18,12 @@ static const char *BASE =
     "[grid]\ncells_per_diameter = 6\nhz_um = 0.35\n[stimulus]\nfibre = 1\n"
     "[output]\nprobe_interval_ms = 0.1\n";
 
+static const char *base = NULL;  /* BASE unless a test swaps it */
+
 static void scene_of(Scene *s, const char *extra) {
   char text[2048];
   NsError e;
-  snprintf(text, sizeof text, "%s%s", BASE, extra);
+  snprintf(text, sizeof text, "%s%s", base ? base : BASE, extra);
   scene_defaults(s);
   if (scene_load_string(s, text, &e) || scene_validate(s, &e)) fail_msg("%s", e.msg);
 }
@@ -189,12 +191,49 @@ static void test_piezo_resolve_elastic_about_plastic_state(void **st) {
   free_trace(&a), free_trace(&b);
 }
 
+/* A coupled fibre at rest stays put over 140 ms (issue 6 item 4): no stimulus, no load, both
+ * couplings on. The exact solution is constant; what may move is the settling's remainder
+ * (numerics.settle_ms = 50: measured 7e-5 mV on a myelinated fibre) and round-off. Without the
+ * settling the myelinated fibre starts at its slices' own rests and moves by 10 mV. */
+static double quiescent_drift(const char *type, const char *settle, double *ux_drift) {
+  char extra[512];
+  snprintf(extra, sizeof extra,
+           "[bundle]\nlayout = list\ncentres_um = 0.7, 0.7\ndiameters_um = 0.7\nlength_um = 20\n"
+           "fibre_type = %s\n[grid]\ncells_per_diameter = 6\nhz_um = 1\n[stimulus]\n"
+           "enabled = false\n[output]\nprobe_interval_ms = 0.1\n[scene]\nt_end_ms = 140\n"
+           "[numerics]\nsettle_ms = %s\n", type, settle);
+  base = "";
+  Trace a = run_trace(extra);
+  base = NULL;
+  double dv = 0, du = 0;
+  for (size_t i = 0; i < a.n; i++) {
+    dv = fmax(dv, fabs(a.V[i] - a.V[0]));
+    du = fmax(du, fabs(a.ux[i] - a.ux[0]));
+  }
+  printf("%s at rest, settle %s ms: V %.4f mV, drift %.2e mV, ux drift %.2e nm over %.0f ms\n",
+         type, settle, a.V[0], dv, du, a.t[a.n - 1]);
+  free_trace(&a);
+  *ux_drift = du;
+  return dv;
+}
+
+static void test_quiescent_no_drift(void **st) {
+  (void)st;
+  double du;
+  assert_true(quiescent_drift("unmyelinated", "50", &du) < 1e-3);
+  assert_true(du < 1e-6);
+  assert_true(quiescent_drift("myelinated", "50", &du) < 1e-3);
+  assert_true(du < 1e-6);
+  assert_true(quiescent_drift("myelinated", "0", &du) > 1.0);  /* the check can fail */
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_piezo_volume_integral),
       cmocka_unit_test(test_action_potential_moves_membrane),
       cmocka_unit_test(test_stretch_shifts_channels_permanently),
       cmocka_unit_test(test_piezo_resolve_elastic_about_plastic_state),
+      cmocka_unit_test(test_quiescent_no_drift),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

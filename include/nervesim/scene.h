@@ -108,6 +108,7 @@ typedef struct {
     int gate_scheme; /* rl|fe|rl2 */
     int fast_kernels;
     int current_coupling; /* explicit|linearized|auto (NS_COUPLING_*) */
+    double settle_ms;     /* unstimulated, uncoupled relaxation to rest before t = 0 */
   } numerics;
   struct {
     double probe_interval_ms, snapshot_interval_ms;
