@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Whole-scene figures (issue 6 item 2), run by perf/run.sh: for each scene, on 1 and 2 threads,
 # RUNS runs of `nervesim run --profile`; the median wall time, the per-module table and the
-# max RSS of the median run, the steps and patch-steps the run reports. The default scene is
-# run electrical-only (the mechanics are not in the build yet) over the full 140 ms.
+# max RSS of the median run, the steps and patch-steps the run reports: the bundle
+# electrical-only, the squid axon, the default (coupled) scene and one coupled plastic study
+# scene with repetitive firing (small_un_s30_ac1), each over its full time.
 # CSV rows (the collector's columns plus extras it reads for the whole-scene table):
 #   items_per_s = simulated ms per wall second, ns_per_item = wall ns per membrane time step;
 #   verified = every run exited 0 and the runs at one thread count wrote the same per-fibre
@@ -20,6 +21,8 @@ trap 'rm -rf "$tmp"' EXIT
 SCENES=(
   "scene_default_electric|scenes/bundle_electrical.ini|--set scene.t_end_ms=140"
   "scene_squid_axon|scenes/squid_axon.ini|"
+  "scene_default_coupled|scenes/default.ini|"
+  "scene_study_s30_ac1|scenes/paper/small_un_s30_ac1.ini|"
 )
 
 now() { date +%s.%N; }

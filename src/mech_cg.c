@@ -66,7 +66,9 @@ static void poly(double x, double y, double m[CG_NP]) {
   m[0] = 1.0, m[1] = x, m[2] = y, m[3] = x * x, m[4] = y * y, m[5] = x * y;
 }
 
-/* out[mode] = sum over free nodes of phi_mode r */
+/* out[mode] = sum over free nodes of phi_mode r. The hat weights are constant over a node
+ * layer, so each layer's in-plane moments are summed first and spread to its two hats once
+ * (half the multiply-adds of weighting every node, and no scattered writes per node). */
 static void coarse_restrict(const CgCoarse *cc, const MechState *st, const double *r,
                             double *out) {
   const Grid *g = st->g;
@@ -75,8 +77,7 @@ static void coarse_restrict(const CgCoarse *cc, const MechState *st, const doubl
   memset(out, 0, (size_t)cc->nc * sizeof(double));
   ptrdiff_t n = 0;
   for (int k = 0; k <= g->nz; k++) {
-    const int h0 = cc->kz[k];
-    const double t = cc->tz[k], w0 = 1.0 - t;
+    double sum[3][CG_NP] = {{0}};
     for (int j = 0; j <= g->ny; j++)
       for (int i = 0; i <= g->nx; i++, n++) {
         double m[CG_NP];
@@ -84,17 +85,21 @@ static void coarse_restrict(const CgCoarse *cc, const MechState *st, const doubl
         for (int c = 0; c < 3; c++) {
           if (st->bc[n] & (1u << c)) continue;
           const double rv = r[c * ns + n];
-          double *o = out + c * CG_NP * nh + h0;
-          for (int q = 0; q < CG_NP; q++) {
-            o[q * nh] += w0 * m[q] * rv;
-            o[q * nh + 1] += t * m[q] * rv;
-          }
+          for (int q = 0; q < CG_NP; q++) sum[c][q] += m[q] * rv;
         }
+      }
+    const int h0 = cc->kz[k];
+    const double t = cc->tz[k], w0 = 1.0 - t;
+    for (int c = 0; c < 3; c++)
+      for (int q = 0; q < CG_NP; q++) {
+        double *o = out + (c * CG_NP + q) * nh + h0;
+        o[0] += w0 * sum[c][q];
+        o[1] += t * sum[c][q];
       }
   }
 }
 
-/* z += scale * Phi y (free components only) */
+/* z += scale * Phi y (free components only); the layer's hat mix of y is formed once. */
 static void coarse_prolong(const CgCoarse *cc, const MechState *st, const double *y,
                            double scale, double *z) {
   const Grid *g = st->g;
@@ -104,16 +109,21 @@ static void coarse_prolong(const CgCoarse *cc, const MechState *st, const double
   for (int k = 0; k <= g->nz; k++) {
     const int h0 = cc->kz[k];
     const double t = cc->tz[k], w0 = 1.0 - t;
+    double a[3][CG_NP];
+    for (int c = 0; c < 3; c++)
+      for (int q = 0; q < CG_NP; q++) {
+        const double *yc = y + (c * CG_NP + q) * nh + h0;
+        a[c][q] = scale * (w0 * yc[0] + t * yc[1]);
+      }
     for (int j = 0; j <= g->ny; j++)
       for (int i = 0; i <= g->nx; i++, n++) {
         double m[CG_NP];
         poly(cc->xs[i], cc->ys[j], m);
         for (int c = 0; c < 3; c++) {
           if (st->bc[n] & (1u << c)) continue;
-          const double *yc = y + c * CG_NP * nh + h0;
-          double s = 0.0;
-          for (int q = 0; q < CG_NP; q++) s += m[q] * (w0 * yc[q * nh] + t * yc[q * nh + 1]);
-          z[c * ns + n] += scale * s;
+          double v = 0.0;
+          for (int q = 0; q < CG_NP; q++) v += m[q] * a[c][q];
+          z[c * ns + n] += v;
         }
       }
   }

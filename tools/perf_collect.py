@@ -114,8 +114,10 @@ def scene_section(f, rows):
         return
     f.write("`nervesim run --profile`, wall time of the process, median of the runs (the "
             "machine is shared: see the log for the spread); module seconds from the median "
-            "run's --profile table; max RSS = getrusage high-water mark. The default scene runs "
-            "electrical-only (no mechanics in the scene yet), 140 ms.\n\n")
+            "run's --profile table; max RSS = getrusage high-water mark. default_electric is "
+            "the default bundle without mechanics; default_coupled is scenes/default.ini (both "
+            "couplings, 31 x 31 x 80 grid); study_s30_ac1 a plastic study scene that fires "
+            "repetitively; 140 ms each.\n\n")
     body = []
     for r in sc:
         w, ps = num(r.get("wall_s")), num(r.get("patch_steps"))
