@@ -157,8 +157,9 @@ static int coarse_init(CgCoarse *cc, const MechState *st) {
   return NS_OK;
 }
 
-static void coarse_free(CgCoarse *cc) {
+static void coarse_free(CgCoarse *cc) {  /* idempotent: a failed init is freed twice */
   ns_free(cc->xs), ns_free(cc->L), free(cc->kz);
+  cc->xs = cc->L = NULL, cc->kz = NULL;
 }
 
 /* Secant Galerkin stiffness at the current u (r0 = r(u)); u is restored bitwise. */

@@ -523,7 +523,7 @@ int mech_mg_solve(MechState *st, double lam, double t_s, long *iters, long *cycl
   const int maxcyc = st->p.qs_max_iter / (st->p.mg_pre + st->p.mg_post + 1) + 1;
   int rc = NS_OK;
   for (int cyc = 0;; cyc++) {
-    rc = level_residual(st, mg, 0, lam);
+    if (rc == NS_OK) rc = level_residual(st, mg, 0, lam);  /* a failed V-cycle stays failed */
     const double fref = mech_internal_force_scale(st);
     double rr = 0;
     for (int c = 0; c < 3; c++) {
