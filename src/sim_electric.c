@@ -234,9 +234,17 @@ static int cable_from_geometry(Cable *c, const Scene *s, const Geometry *g, cons
  * differ: a myelinated fibre's internode slices (passive, -54.4 mV) against its nodes (-65 mV)
  * gave a 10 mV transient over the first milliseconds and 0.04 mV of drift still at 20 ms, under
  * the load's onset and the first stimulus. So the scene's own stepping runs settle_ms before
- * t = 0, unstimulated and before any coupling exists (uniform fibres are at rest already and
- * do not move: measured drift 0 over 140 ms). */
+ * t = 0, unstimulated and before any coupling exists (uniform fibres are at rest already: it
+ * is skipped for them). */
 static int settle(Elec *e, double settle_ms, NsError *err) {
+  /* all slices at one rest: that uniform state is the cable's rest already (no axial current),
+   * and the stepping would only cost time (a squid axon's 50 ms: 5x its run) */
+  const ptrdiff_t ld = e->cable.ld;
+  double vmin = INFINITY, vmax = -INFINITY;
+  for (int f = 0; f < e->cable.nf; f++)
+    for (int k = 0; k < e->nz; k++)
+      vmin = fmin(vmin, e->v[f * ld + k]), vmax = fmax(vmax, e->v[f * ld + k]);
+  if (vmax - vmin <= 1e-9) return NS_OK;
   const long n = (long)ceil(settle_ms / e->dt - 1e-9);
   const int stim = e->have_stim;
   NsTimers tm = {0};
