@@ -410,22 +410,86 @@ const double *elec_patch_voltage(Elec *e) {
   return e->v_patch;
 }
 
-static int membrane_trouble(const Elec *e, double t, NsError *err) {
+/* ---- membrane faults (README "Faults") ------------------------------------------------ *
+ * The kernel counts the patches that fail its checks (a gate outside [0, 1], NaN included; a
+ * non-finite current; a NaN plastic strain) in the reduction of its own loop: one compare per
+ * gate per patch and step, no extra pass. Only when that count is non-zero is the place looked
+ * for, here, with the same checks in the same order. */
+enum { PG_M, PG_H, PG_N, PG_MLS, PG_HLS, PG_NGATE };
+static const char *PG_NAME[PG_NGATE] = {"m", "h", "n", "m_ls (left-shifted m)",
+                                        "h_ls (left-shifted h)"};
+
+/* The first failed check of patch i: a gate index, PG_NGATE for the current, PG_NGATE + 1
+ * for the plastic strain; -1 if it passes. */
+static int patch_fault(const MembraneState *ms, ptrdiff_t i) {
+  const double g[PG_NGATE] = {ms->m[i], ms->h[i], ms->nk[i], ms->cls ? ms->m_ls[i] : 0.0,
+                              ms->cls ? ms->h_ls[i] : 0.0};
+  for (int q = 0; q < PG_NGATE; q++)
+    if (!(g[q] >= 0 && g[q] <= 1)) return q;
+  if (!isfinite(ms->I[i])) return PG_NGATE;
+  if (isnan(ms->eps_pl[i])) return PG_NGATE + 1;
+  return -1;
+}
+
+/* Forward Euler keeps a gate in [0, 1] only while phi dt (alpha + beta) <= 1 (the update is
+ * then a convex combination of x and x_inf): that bound in us, at the gate's own potential
+ * (V shifted by the strain law, and by LS for the left-shifted gates). */
+static double fe_gate_limit_us(const Elec *e, ptrdiff_t i, int q, double V) {
+  const MembraneStrainEffect se = membrane_strain_law(&e->mp, e->ms.eps[i], e->ms.eps_pl[i]);
+  double Vg = q == PG_N ? V + se.LS_K_mV : V + se.LS_Na_mV + (q >= PG_MLS ? e->mp.LS_mV : 0.0);
+  MembraneRates r = membrane_rates(Vg);
+  double s = q == PG_M || q == PG_MLS ? r.am + r.bm : q == PG_N ? r.an + r.bn : r.ah + r.bh;
+  return 1e3 / (e->mp.phi_T * s);
+}
+
+static void membrane_cause(const Elec *e, ptrdiff_t i, int q, char *b, size_t n) {
   const MembraneState *ms = &e->ms;
+  const double V = e->v_patch[i], dt_us = e->dt * 1e3;
+  if (!isfinite(V))
+    snprintf(b, n, "likely cause: the cable potential is not finite (the cable step diverged); "
+             "remedy: cable.method = implicit, or a smaller numerics.dt_us (now %g)", dt_us);
+  else if (!isfinite(ms->eps[i]) || !isfinite(ms->eps_pl[i]))
+    snprintf(b, n, "likely cause: a non-finite strain from the mechanics (eps = %g, eps_pl = "
+             "%g); see the mechanics' own report", ms->eps[i], ms->eps_pl[i]);
+  else if (q < PG_NGATE && e->scheme == MEMBRANE_GATES_FE) {
+    double lim = fe_gate_limit_us(e, i, q, V);
+    snprintf(b, n, "likely cause: forward-Euler gates (numerics.gate_scheme = fe) keep %s in "
+             "[0, 1] only for dt <= 1/(phi (alpha + beta)) = %.3g us at this V, and "
+             "numerics.dt_us = %g; remedy: numerics.gate_scheme = rl (Rush-Larsen, "
+             "unconditionally stable) or numerics.dt_us <= %.3g", PG_NAME[q], lim, dt_us, lim);
+  } else
+    snprintf(b, n, "likely cause: a membrane step too long for the potential it sees "
+             "(numerics.dt_us = %g, frozen-current limit 2C/g in `nervesim info`); remedy: a "
+             "smaller numerics.dt_us or numerics.current_coupling = linearized", dt_us);
+}
+
+static int membrane_trouble(const Elec *e, double t0, double t1, NsError *err) {
+  const MembraneState *ms = &e->ms;
+  const Patches *p = &e->g->patches;
   for (ptrdiff_t i = 0; i < ms->n; i++) {
-    int bad = !isfinite(ms->I[i]) || !(ms->m[i] >= 0 && ms->m[i] <= 1) ||
-              !(ms->h[i] >= 0 && ms->h[i] <= 1) || !(ms->nk[i] >= 0 && ms->nk[i] <= 1);
-    if (!bad) continue;
-    int f = e->g->patches.fibre[i], k = e->g->patches.k[i];
-    ns_err(err, "membrane: at t = %.6g ms, patch %td (fibre #%d, slice %d, z = %.4g um): "
-            "I = %g uA/cm^2, m = %g, h = %g, n = %g, V = %g mV; likely cause: a step too long "
-            "for the gate scheme (numerics.dt_us = %g; Rush-Larsen is unconditionally stable) "
-            "or a non-finite input strain", t, i, f + 1, k,
-            1e6 * (e->g->grid.zn[k] + e->g->grid.zn[k + 1]) / 2, ms->I[i], ms->m[i], ms->h[i],
-            ms->nk[i], e->v_patch[i], e->dt * 1e3);
+    int q = patch_fault(ms, i);
+    if (q < 0) continue;
+    const int f = p->fibre[i], k = p->k[i];
+    int ci, cj, ck;
+    grid_cell_ijk(&e->g->grid, p->cell[i], &ci, &cj, &ck);
+    char what[128], cause[512];
+    const double gv[PG_NGATE] = {ms->m[i], ms->h[i], ms->nk[i], ms->cls ? ms->m_ls[i] : 0,
+                                 ms->cls ? ms->h_ls[i] : 0};
+    if (q < PG_NGATE) snprintf(what, sizeof what, "gate %s = %g outside [0, 1]", PG_NAME[q], gv[q]);
+    else if (q == PG_NGATE) snprintf(what, sizeof what, "ionic current I = %g uA/cm^2 (NaN/Inf)", ms->I[i]);
+    else snprintf(what, sizeof what, "plastic strain eps_pl = %g (NaN)", ms->eps_pl[i]);
+    membrane_cause(e, i, q, cause, sizeof cause);
+    ns_err(err, "membrane: %s in the step from t = %.6g to %.6g ms, at patch %td (fibre #%d, "
+           "slice %d, z = %.4g um, cell %d (i,j,k) = (%d,%d,%d)); V = %g mV, m = %g, h = %g, "
+           "n = %g, I = %g uA/cm^2; %s", what, t0, t1, i, f + 1, k,
+           1e6 * (e->g->grid.zn[k] + e->g->grid.zn[k + 1]) / 2, p->cell[i], ci, cj, ck,
+           e->v_patch[i], ms->m[i], ms->h[i], ms->nk[i], ms->I[i], cause);
     return NS_ERR_NUMERIC;
   }
-  return NS_OK;
+  /* the kernel counted a fault that the checks above do not see: still a fault */
+  ns_err(err, "membrane: the kernel flagged a patch in the step from t = %.6g to %.6g ms but "
+         "no gate, current or strain is out of range now (internal inconsistency)", t0, t1);
+  return NS_ERR_NUMERIC;
 }
 
 int elec_step(Elec *e, double t, NsTimers *tm, NsError *err) {
@@ -439,7 +503,7 @@ int elec_step(Elec *e, double t, NsTimers *tm, NsError *err) {
   ptrdiff_t bad = membrane_state_step(&e->ms, &e->mp, sch, e->fast, rl2 ? 0.5 * e->dt : e->dt,
                                       e->v_patch);
   ns_timer_stop(tm, tmem);
-  if (bad) return membrane_trouble(e, t, err);
+  if (bad) return membrane_trouble(e, t, t + (rl2 ? 0.5 : 1.0) * e->dt, err);
   ns_timer_start(tm, tcab);
   int on = e->have_stim && cable_stim_fill(&e->cable, &e->stim, 1, t, e->dt, e->istim);
   if (e->linearized)
@@ -471,7 +535,7 @@ int elec_step(Elec *e, double t, NsTimers *tm, NsError *err) {
     gather_patch_voltage(p->n, p->fibre, p->k, ld, e->v, e->v_patch);
     bad = membrane_state_step(&e->ms, &e->mp, MEMBRANE_GATES_RL, e->fast, 0.5 * e->dt, e->v_patch);
     ns_timer_stop(tm, tmem);
-    if (bad) return membrane_trouble(e, t + e->dt, err);
+    if (bad) return membrane_trouble(e, t + 0.5 * e->dt, t + e->dt, err);
   }
   e->steps++;
   return NS_OK;

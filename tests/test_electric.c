@@ -165,6 +165,40 @@ static void test_explicit_step_above_limit_refused(void **st) {
 }
 
 
+/* A gate outside [0, 1] is a fault wherever it is, the left-shifted (CLS) gates included:
+ * the kernel counts it, and the report must name the gate, the patch and its fibre (before,
+ * a CLS gate was counted but not found, and the step went on without its cable update). */
+static void test_gate_out_of_range_reported(void **st) {
+  (void)st;
+  const char *sets[] = {"membrane.AC=1", "membrane.trauma_strain=0", "scene.t_end_ms=1"};
+  NsError err = {{0}};
+  Scene s;
+  scene_defaults(&s);
+  if (scene_load_file(&s, "scenes/bundle_electrical.ini", &err)) fail_msg("%s", err.msg);
+  for (size_t i = 0; i < sizeof sets / sizeof *sets; i++)
+    if (scene_set(&s, sets[i], &err)) fail_msg("%s", err.msg);
+  if (scene_validate(&s, &err)) fail_msg("%s", err.msg);
+  Geometry g;
+  if (geometry_create(&g, &s, &err)) fail_msg("%s", err.msg);
+  Elec *e = NULL;
+  if (elec_check(&s, &g, &err) || elec_create(&e, &s, &g, &err)) fail_msg("%s", err.msg);
+  NsTimers tm = {0};
+  MembraneState *ms = elec_membrane(e);
+  assert_true(ms->cls);
+  const double v0 = elec_patch_voltage(e)[7];
+  ms->h_ls[7] = 1.5; /* Rush-Larsen relaxes it towards h_inf by ~0.1 % per step: still > 1 */
+  int rc = elec_step(e, 0.0, &tm, &err);
+  printf("  %s\n", err.msg);
+  assert_int_equal(rc, NS_ERR_NUMERIC);
+  assert_non_null(strstr(err.msg, "gate h_ls"));
+  assert_non_null(strstr(err.msg, "patch 7 (fibre #1"));
+  assert_non_null(strstr(err.msg, "t = 0 to 0.01 ms"));
+  assert_true(elec_patch_voltage(e)[7] == v0); /* and the cable did not move on */
+  elec_destroy(e);
+  geometry_destroy(&g);
+}
+
+
 /* Linearised (semi-implicit) coupling, through elec_step on a one-fibre bundle (80 slices of
  * HH patches, the 40 uA/cm^2 stimulus at 0.2 ms for 1 ms, an action potential peaking inside
  * the 3 ms run): V of every patch every 40 us at dt = 10, 5, 2.5 us against cn + linearized
@@ -262,6 +296,7 @@ int main(void) {
       cmocka_unit_test(test_trauma_fraction_by_strain),
       cmocka_unit_test(test_myelinated_fired_flag),
       cmocka_unit_test(test_explicit_step_above_limit_refused),
+      cmocka_unit_test(test_gate_out_of_range_reported),
       cmocka_unit_test(test_linearized_coupling_order),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
