@@ -102,6 +102,7 @@ int mech_create(MechState *st, const Grid *g, const MechParams *p, const uint8_t
   mech_internal_setup_bc(st);
   mech_internal_physical_mass(st);
   st->damping_c = -1.0;
+  st->fault_cell = st->fault_node = -1;
   return NS_OK;
 }
 
@@ -341,8 +342,9 @@ static int finish_increment(MechState *st, double lam, double lam0, int trial, d
   MechHexSums hs;
   int rc = mech_internal_residual(st, lam, MECH_K_STATE | MECH_K_ENERGY, 0.0, &hs);
   if (rc != NS_OK) {
-    snprintf(st->errmsg, sizeof st->errmsg, "mech: inverted element at t=%g s", t_s);
-    return rc;
+    ptrdiff_t cell;
+    double J = mech_min_jacobian(st, &cell);
+    return mech_fault_qs_inverted(st, t_s, lam0, lam, cell, J, 0);
   }
   if (trial) return NS_OK;
   st->lambda_prev = lam0;
@@ -400,6 +402,7 @@ static int solve_increment(MechState *st, double lam, double t_s, long *iters, l
     if (st->bc[n] & MECH_BC_DRIVEN) st->u[2 * ns + n] = lam * top;
   }
   *cycles = 0;
+  char first[200] = ""; /* what a failed CG or FAS attempt ran into, for the final message */
   if (st->p.qs_solver == MECH_QS_CG) {
     long evals = 0;
     double res = INFINITY;
@@ -412,6 +415,7 @@ static int solve_increment(MechState *st, double lam, double t_s, long *iters, l
       st->last_residual = res;
       return finish_increment(st, lam, lam0, trial, t_s);
     }
+    snprintf(first, sizeof first, "%.190s", st->errmsg);
     restart_increment(st, lam, top); /* CG failed: plain relaxation from the committed state */
   }
   if (st->p.qs_solver == MECH_QS_FAS) {
@@ -419,6 +423,7 @@ static int solve_increment(MechState *st, double lam, double t_s, long *iters, l
     int rc = mech_mg_solve(st, lam, t_s, &fine, cycles);
     *iters = fine;
     if (rc == NS_OK) return finish_increment(st, lam, lam0, trial, t_s);
+    snprintf(first, sizeof first, "%.190s", st->errmsg);
     restart_increment(st, lam, top); /* FAS failed: plain relaxation from the committed state */
   }
   long it_fas = *iters;  /* sweeps spent by a failed CG or FAS attempt */
@@ -426,13 +431,15 @@ static int solve_increment(MechState *st, double lam, double t_s, long *iters, l
   int retries = 0;
   set_masses(st);
   if (st->damping_c < 0) st->damping_c = mech_internal_initial_damping(st);
-  double c = st->damping_c, res = INFINITY, r0 = 0.0, kepeak = 0.0;
+  double c = st->damping_c, res = INFINITY, r0 = 0.0, kepeak = 0.0, jbad = 1.0;
+  ptrdiff_t cbad = -1; /* the inverted cell of the last failed evaluation, if that was it */
   long it;
   MechHexSums hs;
   MechRelaxArgs ra = {nn, ns, st->minv, st->bc, st->r, st->rprev, st->v, st->u, NULL,
                       0, 0, 1.0, 0.0, st->rpart};
   for (it = 1; it <= st->p.qs_max_iter; it++) {
     int rc = mech_internal_residual(st, lam, 0, 0.0, &hs);
+    if (rc != NS_OK) jbad = mech_min_jacobian(st, &cbad); /* before the update moves u */
     double fref = mech_internal_force_scale(st);
     double eref = st->en.internal + st->en.hourglass + fabs(mech_internal_boundary_work(st));
     ra.alpha = (2.0 - c) / (2.0 + c);
@@ -445,12 +452,13 @@ static int solve_increment(MechState *st, double lam, double t_s, long *iters, l
     res = sqrt(rs.rr) / fmax(fref, r0);
     if (rc != NS_OK || !isfinite(res)) {
       if (++retries > 3) {
-        snprintf(st->errmsg, sizeof st->errmsg,
-                 "mech: relaxation diverged at t=%g s, load %g (residual %g) after %d mass "
-                 "increases", t_s, lam, res, retries - 1);
         st->p.qs_mass_safety = safety0;
-        return NS_ERR_NUMERIC;
+        st->last_residual = res;
+        return cbad >= 0 && !(jbad > 0)
+                   ? mech_fault_qs_inverted(st, t_s, lam0, lam, cbad, jbad, retries - 1)
+                   : mech_fault_qs_diverged(st, t_s, lam0, lam, retries - 1);
       }
+      cbad = -1;
       st->p.qs_mass_safety *= 2.0;  /* Underwood: restart with stiffer-bounded masses */
       memcpy(st->u, st->u_n, 3 * ns * sizeof(double));
       for (ptrdiff_t b = 0; b < st->nbnd; b++)
@@ -472,12 +480,8 @@ static int solve_increment(MechState *st, double lam, double t_s, long *iters, l
   st->damping_c = c;
   *iters = it_fas + (it > st->p.qs_max_iter ? st->p.qs_max_iter : it);
   st->last_residual = res;
-  if (it > st->p.qs_max_iter) {
-    snprintf(st->errmsg, sizeof st->errmsg,
-             "mech: no convergence in %d sweeps at t=%g s, load %g (residual %g)",
-             st->p.qs_max_iter, t_s, lam, res);
-    return NS_ERR_NUMERIC;
-  }
+  if (it > st->p.qs_max_iter)
+    return mech_fault_qs_noconv(st, t_s, lam0, lam, res, st->p.qs_max_iter, first);
   return finish_increment(st, lam, lam0, trial, t_s);
 }
 
@@ -652,6 +656,7 @@ static void add_info(MechSolveInfo *a, const MechSolveInfo *b) {
 int mech_advance(MechState *st, double t_s, MechSolveInfo *info) {
   MechSolveInfo tot = {0};
   int rc = NS_OK;
+  st->fault = MECH_FAULT_NONE, st->fault_cell = st->fault_node = -1, st->errmsg[0] = 0;
   if (st->p.mode == MECH_DYNAMIC) {
     rc = mech_internal_dynamic_run(st, t_s, &tot);
     if (info) *info = tot;

@@ -260,7 +260,10 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
     want_coarse = 0;
   }
   int rc = NS_OK;
-  if (!z || (want_coarse && !usave)) goto fail;
+  if (!z || (want_coarse && !usave)) {
+    rc = NS_ERR_MEMORY;
+    goto fail;
+  }
   /* piezo re-solves elastic about a fixed state all have the same stiffness: the coarse level
    * built by the first serves the rest (any other solve invalidates it) */
   const int reuse = (st->extra_flags & MECH_K_ELASTIC);
@@ -360,9 +363,9 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
   *iters = evals;
   *res_out = res;
   if (!(res <= st->p.qs_tol_force)) {
-    snprintf(st->errmsg, sizeof st->errmsg,
-             "mech: CG no convergence in %ld evaluations at t=%g s, load %g (residual %g)", evals,
-             t_s, lam, res);
+    snprintf(st->errmsg, sizeof st->errmsg, "nonlinear CG reached relative residual %.3g in %ld "
+             "force evaluations", res, evals);
+    (void)t_s, (void)lam;
     return NS_ERR_NUMERIC;
   }
   return NS_OK;
@@ -370,6 +373,8 @@ fail:
   ns_free(z), ns_free(usave), coarse_free(&cc);
   *iters = evals;
   *res_out = INFINITY;
-  snprintf(st->errmsg, sizeof st->errmsg, "mech: CG failed at t=%g s, load %g", t_s, lam);
+  snprintf(st->errmsg, sizeof st->errmsg, "nonlinear CG stopped after %ld force evaluations "
+           "by %s", evals, rc == NS_ERR_MEMORY ? "lack of memory" : rc != NS_OK ? "an inverted "
+           "element" : "a non-finite residual");
   return NS_ERR_NUMERIC;
 }

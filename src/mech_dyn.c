@@ -183,14 +183,6 @@ void mech_internal_release(MechState *st) {
 }
 
 /* ---- dynamic mode ------------------------------------------------------------------- */
-static int fail(MechState *st, int rc, const char *cause, double t, ptrdiff_t cell) {
-  int i, j, k;
-  grid_cell_ijk(st->g, cell < 0 ? 0 : cell, &i, &j, &k);
-  snprintf(st->errmsg, sizeof st->errmsg, "mech dynamic: %s at t=%.6g s, cell %td (%d,%d,%d)",
-           cause, t, cell, i, j, k);
-  return rc;
-}
-
 int mech_internal_dynamic_run(MechState *st, double t_end, MechSolveInfo *info) {
   const ptrdiff_t ns = st->ns, nn = st->nnode;
   const MechLoad *L = &st->p.load;
@@ -223,13 +215,15 @@ int mech_internal_dynamic_run(MechState *st, double t_end, MechSolveInfo *info) 
     if (st->p.dt_fixed_s > 0) {
       dt = st->p.dt_fixed_s;
       if (dt > lim && !st->p.allow_unstable)
-        return fail(st, NS_ERR_INPUT, "fixed step above the element stable limit (refused)",
-                    st->time_s, st->dt_cell);
+        return mech_fault_dynamic(st, MECH_FAULT_STEP, st->time_s, dt, lim, st->dt_cell,
+                                  "fixed step above the element stable limit, refused");
     } else {
       dt = st->p.dt_safety * lim;
       if (st->dt_prev_s > 0) dt = fmin(dt, st->p.dt_growth * st->dt_prev_s);
     }
     if (st->time_s + dt > t_end) dt = t_end - st->time_s;
+    /* for reports: the step the rule asks for, not one cut to t_end or still growing */
+    const double full = st->p.dt_fixed_s > 0 ? st->p.dt_fixed_s : st->p.dt_safety * lim;
     ra.beta = st->dt_prev_s > 0 ? 0.5 * (st->dt_prev_s + dt) : 0.5 * dt;
     ra.dt_u = dt;
     ra.h_mid = 0.5 * st->dt_prev_s;
@@ -242,14 +236,15 @@ int mech_internal_dynamic_run(MechState *st, double t_end, MechSolveInfo *info) 
     double err = fabs(st->en.external - lhs);
     st->energy_scale = fmax(st->energy_scale, fmax(fabs(st->en.external), lhs));
     if (rc != NS_OK || !isfinite(err))
-      return fail(st, NS_ERR_NUMERIC, "NaN/Inf in the nodal update", st->time_s, st->dt_cell);
+      return mech_fault_dynamic(st, MECH_FAULT_DIVERGED, st->time_s, full, lim, st->dt_cell,
+                                "NaN/Inf in the nodal update");
     /* after a start-up grace (the discrete balance of the first steps is O(1/n) off) */
     if (st->energy_scale > 0 && err > st->p.energy_tol * st->energy_scale && st->steps > 50) {
-      char cause[160];
-      snprintf(cause, sizeof cause,
-               "energy balance error %.3g of %.3g J (growth: step %.4g s vs limit %.4g s)", err,
-               st->energy_scale, dt, lim);
-      return fail(st, NS_ERR_NUMERIC, cause, st->time_s, st->dt_cell);
+      char what[160];
+      snprintf(what, sizeof what, "energy growth: balance error %.3g J = %.3g of the energy "
+               "scale %.3g J (energy_tol %g)", err, err / st->energy_scale, st->energy_scale,
+               st->p.energy_tol);
+      return mech_fault_dynamic(st, MECH_FAULT_ENERGY, st->time_s, full, lim, st->dt_cell, what);
     }
     st->time_s += dt;
     if (st->time_s >= L->off_s && L->stretch && L->release == MECH_RELEASE_FORCE && !st->released)
@@ -261,11 +256,9 @@ int mech_internal_dynamic_run(MechState *st, double t_end, MechSolveInfo *info) 
     a.dt = dt;
     a.bv_lin = st->p.bv_lin;
     a.bv_quad = st->p.bv_quad;
-    if (mech_hex8_forces(&a, &hs) != NS_OK) {
-      char cause[128];
-      snprintf(cause, sizeof cause, "inverted element (J <= 0; step %.4g s vs limit %.4g s)", dt, lim);
-      return fail(st, NS_ERR_NUMERIC, cause, st->time_s, hs.dt_cell);
-    }
+    if (mech_hex8_forces(&a, &hs) != NS_OK)
+      return mech_fault_dynamic(st, MECH_FAULT_INVERTED, st->time_s, dt, lim, hs.dt_cell,
+                                "inverted element");
     mech_internal_external_forces(st, lam, st->fext);
     for (ptrdiff_t b = 0; b < st->nbnd; b++)
       for (int c = 0; c < 3; c++) st->r[c * ns + st->bnd[b]] += st->fext[c * ns + st->bnd[b]];

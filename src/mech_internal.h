@@ -32,3 +32,13 @@ double mech_internal_dot_free(const MechState *st, const double *a, const double
 int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *res_out);
 /* Entries of the CG coarse-level matrix for this grid (the size of MechState.cg_coarse). */
 ptrdiff_t mech_internal_cg_coarse_size(const Grid *g);
+/* Fault reports (src/mech_fault.c): fill errmsg (time, place, likely cause, remedy), fault and
+ * fault_cell/node; return the status to pass up (NS_ERR_INPUT for a refused step, else
+ * NS_ERR_NUMERIC). first: what an earlier solver of the same increment ran into, or NULL. */
+int mech_fault_qs_inverted(MechState *st, double t_s, double lam0, double lam, ptrdiff_t cell,
+                           double J, int restarts);
+int mech_fault_qs_noconv(MechState *st, double t_s, double lam0, double lam, double res,
+                         long sweeps, const char *first);
+int mech_fault_qs_diverged(MechState *st, double t_s, double lam0, double lam, int restarts);
+int mech_fault_dynamic(MechState *st, MechFault f, double t_s, double dt, double lim,
+                       ptrdiff_t cell, const char *what);

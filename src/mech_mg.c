@@ -537,8 +537,9 @@ int mech_mg_solve(MechState *st, double lam, double t_s, long *iters, long *cycl
     best = fmin(best, res);
     if (rc != NS_OK || !isfinite(res) || res > 1e3 * best || cyc > maxcyc) {
       snprintf(st->errmsg, sizeof st->errmsg,
-               "mech: FAS %s at t=%g s, load %g (residual %g after %d V-cycles)",
-               cyc > maxcyc ? "did not converge" : "diverged", t_s, lam, res, cyc);
+               "FAS multigrid %s (relative residual %.3g after %d V-cycles)",
+               cyc > maxcyc ? "did not converge" : "diverged", res, cyc);
+      (void)t_s, (void)lam;
       rc = NS_ERR_NUMERIC;
       break;
     }

@@ -187,6 +187,26 @@ int mechs_load_changes(const Mechs *m, double t0, double t1) {
   return m->st.p.mode == MECH_DYNAMIC;
 }
 
+/* The solid's fault message, plus what only the geometry knows: the region of the faulty cell
+ * and the fibre it belongs to. */
+static void mechs_fault(const Mechs *m, double t_ms, NsError *err) {
+  const MechState *st = &m->st;
+  char where[96] = "";
+  const ptrdiff_t c = st->fault_cell;
+  if (c >= 0 && c < st->ncell) {
+    const int r = m->g->region[c], f = m->g->owner[c];
+    if (r == NS_REGION_ECM)
+      snprintf(where, sizeof where, "; that cell is ECM%s", f >= 0 ? " cut by a membrane" : "");
+    else
+      snprintf(where, sizeof where, "; that cell is %s of fibre #%d",
+               r == NS_REGION_ICM ? "ICM" : "myelin", f + 1);
+    if (r == NS_REGION_ECM && f >= 0)
+      snprintf(where + strlen(where), sizeof where - strlen(where), " of fibre #%d", f + 1);
+  }
+  if (st->errmsg[0]) ns_err(err, "mechanics: %s%s", st->errmsg, where);
+  else ns_err(err, "mechanics: the solve at t = %.6g ms failed", t_ms);
+}
+
 int mechs_advance(Mechs *m, double t_ms, NsTimers *tm, NsError *err) {
   int id = ns_timer_id(tm, "mechanics");
   ns_timer_start(tm, id);
@@ -198,13 +218,7 @@ int mechs_advance(Mechs *m, double t_ms, NsTimers *tm, NsError *err) {
     m->solves += info.increments;
     m->sweeps += info.iterations;
   }
-  if (rc) {
-    ns_err(err, "mechanics at t = %.6g ms: %s (last relative residual %.3g after %ld sweeps; "
-            "likely cause: %s)", t_ms, m->st.errmsg[0] ? m->st.errmsg : "solve failed",
-            info.residual, info.iterations,
-            rc == NS_ERR_NUMERIC ? "an inverted element or a step above the stable limit; "
-                                   "smaller [mechanics] max_increment or dt" : "see above");
-  }
+  if (rc) mechs_fault(m, t_ms, err);
   return rc;
 }
 

@@ -103,7 +103,8 @@ static void test_step_above_limit(void **s) {
   rc = mech_advance(&f.st, 2000 * lim, &si);
   printf("  forced: rc %d after %ld steps, %s\n", rc, f.st.steps, f.st.errmsg);
   assert_int_equal(rc, NS_ERR_NUMERIC);
-  assert_non_null(strstr(f.st.errmsg, "t="));
+  assert_non_null(strstr(f.st.errmsg, "t = "));
+  assert_non_null(strstr(f.st.errmsg, "x the element stable limit"));
   unmake(&f);
   /* and at 0.95 of the limit the same run is stable */
   bar(&f, 1, h, nz, L, 0.49, 1, 5 * h / 4000.0);

@@ -53,6 +53,15 @@ typedef enum { MECH_RELEASE_FORCE = 0, MECH_RELEASE_DISPLACEMENT = 1 } MechRelea
  * but its V-cycle count still grows with the grid at nu = 0.49), or nonlinear preconditioned
  * conjugate gradients (src/mech_cg.c, default). */
 typedef enum { MECH_QS_RELAX = 0, MECH_QS_FAS = 1, MECH_QS_CG = 2 } MechQsSolver;
+/* What a failed solve or step ran into (README "Faults"); errmsg says it in words. */
+typedef enum {
+  MECH_FAULT_NONE = 0,
+  MECH_FAULT_INVERTED,  /* an element with J = det F <= 0 */
+  MECH_FAULT_NOCONV,    /* quasistatic: residual above tol_force after max_iter */
+  MECH_FAULT_DIVERGED,  /* NaN/Inf in the residual or the nodal update */
+  MECH_FAULT_ENERGY,    /* dynamic: the energy balance grew past energy_tol */
+  MECH_FAULT_STEP       /* dynamic: a fixed step above the element limit, refused */
+} MechFault;
 
 /* ---- material ------------------------------------------------------------------------- */
 typedef struct {
@@ -302,7 +311,10 @@ typedef struct {
   int cg_coarse_ok;     /* 1: cg_coarse holds the level of the present (elastic) stiffness */
   /* scratch */
   double *layer_sums, *rpart, *diag;
-  char errmsg[256];
+  /* the last fault: kind, the cell (or node) it names, -1 when none */
+  MechFault fault;
+  ptrdiff_t fault_cell, fault_node;
+  char errmsg[640];
 } MechState;
 
 /* Allocate and initialise. region: per-cell ids (copied), NULL = all ECM. */
@@ -349,6 +361,11 @@ int mech_sample_patches(const MechState *st, ptrdiff_t npatch, const ptrdiff_t *
 void mech_cell_outputs(const MechState *st, double *ep, double *von_mises);
 /* Deformation gradient of one cell (row-major 3x3) for the current displacement. */
 void mech_cell_F(const MechState *st, ptrdiff_t c, double F[9]);
+/* Fault reports (src/mech_fault.c; one pass over the mesh, run only after a failure): the cell
+ * of smallest J = det F at u (the force kernel's one-point F; a NaN J counts as smallest), and
+ * the node of the largest free residual component. */
+double mech_min_jacobian(const MechState *st, ptrdiff_t *cell);
+double mech_max_residual(const MechState *st, ptrdiff_t *node, int *comp);
 void mech_energies(const MechState *st, MechEnergies *e);
 
 /* Stable-step report: every limit, the step chosen, estimated iterations and cost. */

@@ -1,0 +1,191 @@
+/* Mechanics faults (README "Faults"): what went wrong, where, and what to change. The solvers
+ * call these where a fault arises; each fills st->errmsg, st->fault, st->fault_cell/node and
+ * returns the status to pass up. They run only after a failure, so each may take a pass over
+ * the mesh to find the place (the force kernel only says that some cell inverted). */
+#include <math.h>
+#include <stdio.h>
+
+#include "mech_internal.h"
+
+static double det3(const double F[9]) {
+  return F[0] * (F[4] * F[8] - F[5] * F[7]) - F[1] * (F[3] * F[8] - F[5] * F[6]) +
+         F[2] * (F[3] * F[7] - F[4] * F[6]);
+}
+
+double mech_min_jacobian(const MechState *st, ptrdiff_t *cell) {
+  double jmin = INFINITY;
+  *cell = 0;
+  for (ptrdiff_t c = 0; c < st->ncell; c++) {
+    double F[9];
+    mech_cell_F(st, c, F);
+    const double J = det3(F);
+    if (!(J >= jmin)) { /* NaN too: the first one is the place */
+      jmin = J, *cell = c;
+      if (isnan(J)) break;
+    }
+  }
+  return jmin;
+}
+
+double mech_max_residual(const MechState *st, ptrdiff_t *node, int *comp) {
+  double rmax = -1.0;
+  *node = 0, *comp = 0;
+  for (int c = 0; c < 3; c++)
+    for (ptrdiff_t n = 0; n < st->nnode; n++) {
+      if (st->bc[n] & (1u << c)) continue;
+      const double r = fabs(st->r[c * st->ns + n]);
+      if (!(r <= rmax)) rmax = r, *node = n, *comp = c;
+    }
+  return rmax;
+}
+
+/* The node of the largest speed (where a dynamic blow-up grows). */
+static double max_speed(const MechState *st, ptrdiff_t *node) {
+  double vmax = -1.0;
+  *node = 0;
+  for (ptrdiff_t n = 0; n < st->nnode; n++) {
+    double v2 = 0.0;
+    for (int c = 0; c < 3; c++) v2 += st->v[c * st->ns + n] * st->v[c * st->ns + n];
+    if (!(v2 <= vmax)) vmax = v2, *node = n;
+  }
+  return sqrt(vmax);
+}
+
+static void cell_place(const MechState *st, ptrdiff_t c, char *b, size_t n) {
+  const Grid *g = st->g;
+  int i, j, k;
+  grid_cell_ijk(g, c, &i, &j, &k);
+  snprintf(b, n, "cell %td (i,j,k) = (%d,%d,%d), centre (%.3g, %.3g, %.3g) um", c, i, j, k,
+           0.5e6 * (g->xn[i] + g->xn[i + 1]), 0.5e6 * (g->yn[j] + g->yn[j + 1]),
+           0.5e6 * (g->zn[k] + g->zn[k + 1]));
+}
+
+static void node_place(const MechState *st, ptrdiff_t nd, char *b, size_t n) {
+  const Grid *g = st->g;
+  const ptrdiff_t nx1 = g->nx + 1, ny1 = g->ny + 1;
+  const int i = (int)(nd % nx1), j = (int)((nd / nx1) % ny1), k = (int)(nd / (nx1 * ny1));
+  snprintf(b, n, "node %td (i,j,k) = (%d,%d,%d) at (%.3g, %.3g, %.3g) um", nd, i, j, k,
+           1e6 * g->xn[i], 1e6 * g->yn[j], 1e6 * g->zn[k]);
+}
+
+static int set_fault(MechState *st, MechFault f, ptrdiff_t cell, ptrdiff_t node) {
+  st->fault = f, st->fault_cell = cell, st->fault_node = node;
+  return f == MECH_FAULT_STEP ? NS_ERR_INPUT : NS_ERR_NUMERIC;
+}
+
+/* ---- quasistatic ---------------------------------------------------------------------- */
+int mech_fault_qs_inverted(MechState *st, double t_s, double lam0, double lam, ptrdiff_t cell,
+                           double J, int restarts) {
+  char where[160];
+  cell_place(st, cell, where, sizeof where);
+  const MechParams *p = &st->p;
+  snprintf(st->errmsg, sizeof st->errmsg,
+           "inverted element (J = %.3g <= 0) at t = %.6g ms in the increment of load factor "
+           "%.4g -> %.4g, %s%s; likely cause: the increment deforms that cell past inversion, "
+           "or the load is more than the mesh can follow; remedy: smaller increments "
+           "([mechanics] max_increment = %g, elastic_strain = %g), a finer grid or a smaller "
+           "load", J, 1e3 * t_s, lam0, lam, where,
+           restarts ? " (after restarts with doubled masses)" : "", p->qs_max_increment,
+           p->qs_elastic_strain);
+  return set_fault(st, MECH_FAULT_INVERTED, cell, -1);
+}
+
+int mech_fault_qs_noconv(MechState *st, double t_s, double lam0, double lam, double res,
+                         long sweeps, const char *first) {
+  ptrdiff_t node;
+  int comp;
+  mech_max_residual(st, &node, &comp);
+  char where[160];
+  node_place(st, node, where, sizeof where);
+  const MechParams *p = &st->p;
+  snprintf(st->errmsg, sizeof st->errmsg,
+           "no convergence at t = %.6g ms in the increment of load factor %.4g -> %.4g: "
+           "relative residual %.3g > tol_force %g after %ld relaxation sweeps ([mechanics] "
+           "max_iter = %d)%s%s; largest residual (%c) at %s; remedy: a larger max_iter, or "
+           "smaller increments (max_increment = %g, elastic_strain = %g); a residual that stays "
+           "high means the load is more than the bundle can carry", 1e3 * t_s, lam0, lam, res,
+           p->qs_tol_force, sweeps, p->qs_max_iter, first && *first ? ", before them " : "",
+           first ? first : "", "xyz"[comp], where, p->qs_max_increment, p->qs_elastic_strain);
+  return set_fault(st, MECH_FAULT_NOCONV, -1, node);
+}
+
+int mech_fault_qs_diverged(MechState *st, double t_s, double lam0, double lam, int restarts) {
+  const MechParams *p = &st->p;
+  snprintf(st->errmsg, sizeof st->errmsg,
+           "relaxation diverged (NaN/Inf residual) at t = %.6g ms in the increment of load "
+           "factor %.4g -> %.4g after %d restarts with doubled masses; likely cause: masses too "
+           "light for the stiffness ([mechanics] mass_safety = %g) or an increment too large; "
+           "remedy: a larger mass_safety or smaller increments (max_increment = %g)",
+           1e3 * t_s, lam0, lam, restarts, p->qs_mass_safety, p->qs_max_increment);
+  return set_fault(st, MECH_FAULT_DIVERGED, -1, -1);
+}
+
+/* ---- dynamic -------------------------------------------------------------------------- */
+/* The element stable limit of the undeformed mesh (as at the first step): the state at a fault
+ * is distorted by the blow-up itself, and its limit says little about the step to choose. */
+static double undeformed_limit(MechState *st, double lim_now) {
+  const ptrdiff_t n3 = 3 * st->ns;
+  double *zero = ns_alloc_double(n3), *r = ns_alloc_double(n3);
+  double lim = lim_now;
+  if (zero && r) {
+    MechHexArgs a;
+    MechHexSums hs;
+    mech_hex_args(st, &a, MECH_K_DT);
+    a.u = a.u_n = zero, a.r = r, a.flags = MECH_K_DT;
+    a.bv_lin = st->p.bv_lin, a.bv_quad = st->p.bv_quad; /* dt = 0: the linear factor only */
+    if (mech_hex8_forces(&a, &hs) == NS_OK) lim = hs.dt_min;
+  }
+  ns_free(zero), ns_free(r);
+  return lim;
+}
+
+static void dynamic_remedy(const MechState *st, MechFault f, double dt, double lim, char *b,
+                           size_t n) {
+  if (f == MECH_FAULT_STEP)
+    snprintf(b, n, "remedy: [mechanics] dt_fixed_ns <= %.4g, or 0 (automatic: dt_safety x "
+             "limit), or mass_scale_dt_ns >= %.4g", 1e9 * lim, 1e9 * dt);
+  else if (dt > lim)
+    snprintf(b, n, "likely cause: the step is %.3g x the element stable limit (run because "
+             "allow_unstable is set); remedy: [mechanics] dt_fixed_ns <= %.4g or 0 (automatic), "
+             "or mass_scale_dt_ns >= %.4g", dt / lim, 1e9 * lim, 1e9 * dt);
+  else if (f == MECH_FAULT_INVERTED)
+    snprintf(b, n, "likely cause: a load too large or applied too fast for the mesh to follow "
+             "(the step shrinks with the element); remedy: a smaller load, a longer "
+             "load.ramp_ms, a finer grid or a smaller [mechanics] dt_safety (now %g)",
+             st->p.dt_safety);
+  else
+    snprintf(b, n, "likely cause: the step is within the element estimate l/c_d, which is "
+             "not a bound for every mesh and state (the default dt_safety 0.9 keeps a margin); "
+             "remedy: a smaller [mechanics] dt_safety (now %g) or more bulk viscosity",
+             st->p.dt_safety);
+}
+
+int mech_fault_dynamic(MechState *st, MechFault f, double t_s, double dt, double lim,
+                       ptrdiff_t cell, const char *what) {
+  char where[200], extra[200] = "", c[160], remedy[320];
+  ptrdiff_t node = -1;
+  if (f == MECH_FAULT_INVERTED) {
+    const double J = mech_min_jacobian(st, &cell);
+    cell_place(st, cell, c, sizeof c);
+    snprintf(where, sizeof where, "J = %.3g at %s", J, c);
+  } else {
+    cell_place(st, cell < 0 ? 0 : cell, c, sizeof c);
+    snprintf(where, sizeof where, "the smallest limit at %s", c);
+  }
+  if (f == MECH_FAULT_ENERGY || f == MECH_FAULT_DIVERGED) {
+    const double v = max_speed(st, &node);
+    char nd[160];
+    node_place(st, node, nd, sizeof nd);
+    snprintf(extra, sizeof extra, "; fastest %s, |v| = %.3g m/s", nd, v);
+  }
+  /* a refused step is checked against the limit of the present state; a blow-up against the
+   * undeformed mesh's, which is what a chosen step has to respect */
+  const double lim0 = f == MECH_FAULT_STEP ? lim : undeformed_limit(st, lim);
+  char now[64] = "";
+  if (lim0 != lim) snprintf(now, sizeof now, " (%.4g ns in the state at the fault)", 1e9 * lim);
+  dynamic_remedy(st, f, dt, lim0, remedy, sizeof remedy);
+  snprintf(st->errmsg, sizeof st->errmsg, "dynamic: %s at t = %.6g ms, step %.4g ns vs element "
+           "stable limit %.4g ns%s; %s%s; %s", what, 1e3 * t_s, 1e9 * dt, 1e9 * lim0, now, where,
+           extra, remedy);
+  return set_fault(st, f, cell, node);
+}
