@@ -183,6 +183,18 @@ void mech_internal_release(MechState *st) {
 }
 
 /* ---- dynamic mode ------------------------------------------------------------------- */
+/* The discrete energy balance is O(1/n) off for the first n steps after a load starts to
+ * change: the trapezoid books no work for a jump of the force while the kinetic energy takes
+ * it at once. So no check within 50 steps (of the rule's length) of the start, of the load's
+ * on_s and of its off_s; a check from the start alone flagged every step load applied after
+ * step 50 as energy growth (balance error = the whole energy), whatever the step. */
+static int energy_grace(const MechState *st, double dt) {
+  if (st->steps <= 50) return 1;
+  const MechLoad *L = &st->p.load;
+  const double t = st->time_s, w = 50 * dt;
+  return (t >= L->on_s && t < L->on_s + w) || (t >= L->off_s && t < L->off_s + w);
+}
+
 int mech_internal_dynamic_run(MechState *st, double t_end, MechSolveInfo *info) {
   const ptrdiff_t ns = st->ns, nn = st->nnode;
   const MechLoad *L = &st->p.load;
@@ -238,8 +250,8 @@ int mech_internal_dynamic_run(MechState *st, double t_end, MechSolveInfo *info) 
     if (rc != NS_OK || !isfinite(err))
       return mech_fault_dynamic(st, MECH_FAULT_DIVERGED, st->time_s, full, lim, st->dt_cell,
                                 "NaN/Inf in the nodal update");
-    /* after a start-up grace (the discrete balance of the first steps is O(1/n) off) */
-    if (st->energy_scale > 0 && err > st->p.energy_tol * st->energy_scale && st->steps > 50) {
+    if (st->energy_scale > 0 && err > st->p.energy_tol * st->energy_scale &&
+        !energy_grace(st, full)) {
       char what[160];
       snprintf(what, sizeof what, "energy growth: balance error %.3g J = %.3g of the energy "
                "scale %.3g J (energy_tol %g)", err, err / st->energy_scale, st->energy_scale,
