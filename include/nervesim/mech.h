@@ -314,7 +314,7 @@ typedef struct {
   /* the last fault: kind, the cell (or node) it names, -1 when none */
   MechFault fault;
   ptrdiff_t fault_cell, fault_node;
-  char errmsg[640];
+  char errmsg[1024];
 } MechState;
 
 /* Allocate and initialise. region: per-cell ids (copied), NULL = all ECM. */
