@@ -51,3 +51,61 @@ int cli_exit_code(int status) {
   default: return NS_EXIT_IO;
   }
 }
+
+/* ---- parse, then dispatch ------------------------------------------------------------ */
+static void usage(FILE *f) {
+  fprintf(f,
+          "nervesim %s: coupled electro-mechanical simulation of nerve bundles under injury\n\n"
+          "usage: nervesim COMMAND [options]\n\n"
+          "commands:\n"
+          "  run SCENE.ini     simulate a scene and write an HDF5 output file\n"
+          "  info SCENE.ini    print the resolved scene, grid, memory and patch report\n"
+          "  report OUT.h5     print the summary table or a probe's time series\n"
+          "  sweep SWEEP.ini   run a grid of scenes (overrides over a base scene)\n"
+          "  keys              print the scene key reference (Markdown)\n\n"
+          "nervesim COMMAND --help shows each command's options; --version prints the version.\n",
+          NS_VERSION);
+}
+
+int cli_parse(int argc, char **argv, CliArgs *c) {
+  memset(c, 0, sizeof *c);
+  if (argc < 2) {
+    usage(stderr);
+    return NS_EXIT_USAGE;
+  }
+  const char *cmd = argv[1];
+  if (!strcmp(cmd, "--help") || !strcmp(cmd, "-h") || !strcmp(cmd, "help")) {
+    usage(stdout);
+    return NS_EXIT_OK;
+  }
+  if (!strcmp(cmd, "--version")) {
+    printf("nervesim %s\n", NS_VERSION);
+    return NS_EXIT_OK;
+  }
+  if (!strcmp(cmd, "run")) return c->cmd = CLI_RUN, cmd_run_parse(argc - 1, argv + 1, &c->u.run);
+  if (!strcmp(cmd, "info")) return c->cmd = CLI_INFO, cmd_info_parse(argc - 1, argv + 1, &c->u.info);
+  if (!strcmp(cmd, "report"))
+    return c->cmd = CLI_REPORT, cmd_report_parse(argc - 1, argv + 1, &c->u.report);
+  if (!strcmp(cmd, "sweep"))
+    return c->cmd = CLI_SWEEP, cmd_sweep_parse(argc - 1, argv + 1, &c->u.sweep);
+  if (!strcmp(cmd, "keys")) return c->cmd = CLI_KEYS, CLI_GO;
+  fprintf(stderr, "nervesim: unknown command '%s' (try nervesim --help)\n", cmd);
+  return NS_EXIT_USAGE;
+}
+
+int cli_dispatch(const CliArgs *c, const char *self) {
+  switch (c->cmd) {
+  case CLI_RUN: return cmd_run(&c->u.run, self);
+  case CLI_INFO: return cmd_info(&c->u.info);
+  case CLI_REPORT: return cmd_report(&c->u.report);
+  case CLI_SWEEP: return cmd_sweep(&c->u.sweep, self);
+  case CLI_KEYS: scene_print_reference(stdout); return NS_EXIT_OK;
+  }
+  return NS_EXIT_USAGE;
+}
+
+int cli_main(int argc, char **argv) {
+  CliArgs c;
+  int rc = cli_parse(argc, argv, &c);
+  return rc == CLI_GO ? cli_dispatch(&c, argv[0]) : rc;
+}

@@ -1,6 +1,8 @@
 /* Private to the driver: the subcommands and their shared helpers. */
 #pragma once
 
+#include <hdf5.h>
+
 #include "nervesim/scene.h"
 
 /* Exit codes: 0 success, 1 usage, 2 bad input, 3 I/O, 4 numerical trouble, 5 memory. */
@@ -21,7 +23,62 @@ int cli_take_set(SceneArgs *a, int argc, char **argv, int *i);
 int cli_load_scene(const SceneArgs *a, Scene *s);
 int cli_exit_code(int status);
 
-int cmd_run(int argc, char **argv, const char *self);
-int cmd_info(int argc, char **argv);
-int cmd_report(int argc, char **argv);
-int cmd_sweep(int argc, char **argv, const char *self);
+/* ---- the command line: parsed first, with no side effects but messages, then run ---- */
+typedef struct {
+  SceneArgs a;
+  const char *out, *resume;
+  int quiet, profile, force, threads;
+  double every_ms;
+} RunArgs;
+typedef struct {
+  SceneArgs a;
+  int json;
+} InfoArgs;
+typedef struct {
+  const char *path, *trace;
+  int csv;
+} ReportArgs;
+typedef struct {
+  const char *path, *every;
+  int jobs, threads, dry;
+} SweepArgs;
+typedef enum { CLI_RUN, CLI_INFO, CLI_REPORT, CLI_SWEEP, CLI_KEYS } CliCommand;
+typedef struct {
+  CliCommand cmd;
+  union {
+    RunArgs run;
+    InfoArgs info;
+    ReportArgs report;
+    SweepArgs sweep;
+  } u;
+} CliArgs;
+
+/* Returned by the parsers when the command is to run (any other value is the exit code, after
+ * the usage, help or error message was printed). */
+#define CLI_GO (-1)
+/* argv -> CliArgs; reads no file and changes nothing but stdout/stderr (the fuzz target
+ * tests/fuzz/fuzz_cli.c calls it on arbitrary argument lists). */
+int cli_parse(int argc, char **argv, CliArgs *c);
+int cli_dispatch(const CliArgs *c, const char *self);
+int cli_main(int argc, char **argv); /* parse, then dispatch: main() */
+
+/* Each command's parser (argv[0] is the command's name) and body. */
+int cmd_run_parse(int argc, char **argv, RunArgs *c);
+int cmd_info_parse(int argc, char **argv, InfoArgs *c);
+int cmd_report_parse(int argc, char **argv, ReportArgs *c);
+int cmd_sweep_parse(int argc, char **argv, SweepArgs *c);
+int cmd_run(const RunArgs *c, const char *self);
+int cmd_info(const InfoArgs *c);
+int cmd_report(const ReportArgs *c);
+int cmd_sweep(const SweepArgs *c, const char *self);
+
+/* What `run` settles before it builds anything: the scene (file + --set, or the checkpoint's),
+ * the output and checkpoint paths, and that no unfinished run's checkpoint is in the way. It
+ * reads the scene and checkpoint files and writes nothing. 0 or an exit code (printed). */
+typedef struct {
+  Scene s;
+  hid_t ck; /* the open checkpoint (--resume), or H5I_INVALID_HID */
+  char ck_out[4096], ckpt[4200], default_out[NS_STR_MAX + 8];
+} RunSetup;
+int cmd_run_setup(RunArgs *c, RunSetup *r);
+void cmd_run_setup_free(RunSetup *r);

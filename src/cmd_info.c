@@ -106,25 +106,28 @@ static void info_text(const Scene *s, const Geometry *g, double bytes) {
   sim_describe(stdout, s, g);
 }
 
-int cmd_info(int argc, char **argv) {
-  SceneArgs a = {0};
-  int json = 0;
+int cmd_info_parse(int argc, char **argv, InfoArgs *c) {
+  memset(c, 0, sizeof *c);
   for (int i = 1; i < argc; i++) {
-    int r = cli_take_set(&a, argc, argv, &i);
+    int r = cli_take_set(&c->a, argc, argv, &i);
     if (r < 0) return NS_EXIT_USAGE;
     if (r) continue;
     if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) return info_help(stdout), 0;
-    else if (!strcmp(argv[i], "--json")) json = 1;
-    else if (argv[i][0] != '-' && !a.scene_path) a.scene_path = argv[i];
+    else if (!strcmp(argv[i], "--json")) c->json = 1;
+    else if (argv[i][0] != '-' && !c->a.scene_path) c->a.scene_path = argv[i];
     else {
       fprintf(stderr, "nervesim info: unexpected argument '%s'\n", argv[i]);
       info_help(stderr);
       return NS_EXIT_USAGE;
     }
   }
-  if (!a.scene_path) return info_help(stderr), NS_EXIT_USAGE;
+  if (!c->a.scene_path) return info_help(stderr), NS_EXIT_USAGE;
+  return CLI_GO;
+}
+
+int cmd_info(const InfoArgs *c) {
   Scene s;
-  int rc = cli_load_scene(&a, &s);
+  int rc = cli_load_scene(&c->a, &s);
   if (rc) return rc;
   NsError err = {{0}};
   Geometry g;
@@ -133,7 +136,7 @@ int cmd_info(int argc, char **argv) {
     return cli_exit_code(rc);
   }
   double bytes = geometry_memory_estimate(&s, g.grid.nx, g.grid.ny, g.grid.nz, g.bundle.nfibre);
-  if (json) info_json(&s, &g, bytes);
+  if (c->json) info_json(&s, &g, bytes);
   else info_text(&s, &g, bytes);
   geometry_destroy(&g);
   return 0;

@@ -117,21 +117,26 @@ static int report_trace(hid_t f, const char *path, const char *name, int csv) {
   return NS_EXIT_INPUT;
 }
 
-int cmd_report(int argc, char **argv) {
-  const char *path = NULL, *trace = NULL;
-  int csv = 0;
+int cmd_report_parse(int argc, char **argv, ReportArgs *c) {
+  memset(c, 0, sizeof *c);
   for (int i = 1; i < argc; i++) {
     if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) return report_help(stdout), 0;
-    else if (!strcmp(argv[i], "--csv")) csv = 1;
-    else if (!strcmp(argv[i], "--trace") && i + 1 < argc) trace = argv[++i];
-    else if (argv[i][0] != '-' && !path) path = argv[i];
+    else if (!strcmp(argv[i], "--csv")) c->csv = 1;
+    else if (!strcmp(argv[i], "--trace") && i + 1 < argc) c->trace = argv[++i];
+    else if (argv[i][0] != '-' && !c->path) c->path = argv[i];
     else {
       fprintf(stderr, "nervesim report: unexpected argument '%s'\n", argv[i]);
       report_help(stderr);
       return NS_EXIT_USAGE;
     }
   }
-  if (!path) return report_help(stderr), NS_EXIT_USAGE;
+  if (!c->path) return report_help(stderr), NS_EXIT_USAGE;
+  return CLI_GO;
+}
+
+int cmd_report(const ReportArgs *c) {
+  const char *path = c->path, *trace = c->trace;
+  const int csv = c->csv;
   NsError err = {{0}};
   hid_t f = io_open_read(path, &err);
   if (f < 0) {

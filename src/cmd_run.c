@@ -74,20 +74,13 @@ static int max_threads(void) {
 #endif
 }
 
-typedef struct {
-  SceneArgs a;
-  const char *out, *resume;
-  int quiet, profile, force, threads;
-  double every_ms;
-} RunArgs;
-
-/* 0 to go on, else the exit code (help: -1 for exit 0). */
-static int parse_run(int argc, char **argv, RunArgs *c) {
+int cmd_run_parse(int argc, char **argv, RunArgs *c) {
+  memset(c, 0, sizeof *c);
   for (int i = 1; i < argc; i++) {
     int r = cli_take_set(&c->a, argc, argv, &i);
     if (r < 0) return NS_EXIT_USAGE;
     if (r) continue;
-    if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) return run_help(stdout), -1;
+    if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) return run_help(stdout), 0;
     else if (!strcmp(argv[i], "-o") && i + 1 < argc) c->out = argv[++i];
     else if (!strcmp(argv[i], "--threads") && i + 1 < argc) {
       if (parse_threads(argv[++i], &c->threads)) return NS_EXIT_USAGE;
@@ -105,7 +98,7 @@ static int parse_run(int argc, char **argv, RunArgs *c) {
     }
   }
   if (!c->a.scene_path && !c->resume) return run_help(stderr), NS_EXIT_USAGE;
-  return 0;
+  return CLI_GO;
 }
 
 /* The scene of a resume: SCENE.ini + --set, or the checkpoint's own + --set; either way it
@@ -164,43 +157,54 @@ static int report_stop(const RunArgs *c, const char *self, const char *out, cons
   return 128 + res->stop_signal;
 }
 
-int cmd_run(int argc, char **argv, const char *self) {
-  RunArgs c;
-  memset(&c, 0, sizeof c);
-  ckpt_signals_install(1); /* early: a stop during setup is honoured after the first step */
-  int rc = parse_run(argc, argv, &c);
-  if (rc) return rc < 0 ? 0 : rc;
-  double t0 = ns_wtime();
-  Scene s;
+void cmd_run_setup_free(RunSetup *r) {
+  if (r->ck >= 0) H5Fclose(r->ck);
+  r->ck = H5I_INVALID_HID;
+}
+
+int cmd_run_setup(RunArgs *c, RunSetup *r) {
   NsError err = {{0}};
-  hid_t ck = H5I_INVALID_HID;
-  char ck_out[4096] = "", ckpt[4200];
-  if (c.resume) {
-    if ((ck = ckpt_open_read(c.resume, &err)) < 0) {
+  int rc;
+  r->ck = H5I_INVALID_HID;
+  r->ck_out[0] = 0;
+  if (c->resume) {
+    if ((r->ck = ckpt_open_read(c->resume, &err)) < 0) {
       fprintf(stderr, "nervesim: %s\n", err.msg);
       return NS_EXIT_INPUT;
     }
     long step;
     double t_ck;
-    ckpt_read_info(ck, ck_out, sizeof ck_out, &step, &t_ck);
-    if ((rc = resume_scene(&c, ck, &s))) goto done;
-    if (!c.out && ck_out[0]) c.out = ck_out;
-    if (!c.quiet) printf("# resuming from %s (t = %.6g ms, step %ld)\n", c.resume, t_ck, step);
-  } else if ((rc = cli_load_scene(&c.a, &s))) {
+    ckpt_read_info(r->ck, r->ck_out, sizeof r->ck_out, &step, &t_ck);
+    if ((rc = resume_scene(c, r->ck, &r->s))) return rc;
+    if (!c->out && r->ck_out[0]) c->out = r->ck_out;
+    if (!c->quiet) printf("# resuming from %s (t = %.6g ms, step %ld)\n", c->resume, t_ck, step);
+  } else if ((rc = cli_load_scene(&c->a, &r->s))) {
     return rc;
   }
-  set_threads(c.threads);
-  char default_out[NS_STR_MAX + 8];
-  if (!c.out) {
-    snprintf(default_out, sizeof default_out, "%s.h5", s.scene.name);
-    c.out = default_out;
+  if (!c->out) {
+    snprintf(r->default_out, sizeof r->default_out, "%s.h5", r->s.scene.name);
+    c->out = r->default_out;
   }
-  ckpt_path_for(c.out, ckpt, sizeof ckpt);
-  if ((rc = check_old_checkpoint(&c, ckpt))) goto done;
+  ckpt_path_for(c->out, r->ckpt, sizeof r->ckpt);
+  return check_old_checkpoint(c, r->ckpt);
+}
+
+int cmd_run(const RunArgs *cp, const char *self) {
+  ckpt_signals_install(1); /* early: a stop during setup is honoured after the first step */
+  double t0 = ns_wtime();
+  RunArgs c = *cp;
+  RunSetup su;
+  int rc = cmd_run_setup(&c, &su);
+  if (rc) goto done;
+  set_threads(c.threads);
+  const Scene *sp = &su.s;
+  const char *ckpt = su.ckpt;
+  hid_t ck = su.ck;
+  NsError err = {{0}};
   if (!c.quiet) {
     printf("# nervesim %s, %d thread(s), output %s\n# resolved scene:\n", NS_VERSION,
            max_threads(), c.out);
-    scene_print(stdout, &s);
+    scene_print(stdout, sp);
     printf("\n");
     fflush(stdout);
   }
@@ -208,19 +212,19 @@ int cmd_run(int argc, char **argv, const char *self) {
   Geometry g;
   int tg = ns_timer_id(&timers, "geometry");
   ns_timer_start(&timers, tg);
-  if ((rc = geometry_create(&g, &s, &err))) {
+  if ((rc = geometry_create(&g, sp, &err))) {
     fprintf(stderr, "nervesim: %s\n", err.msg);
     rc = cli_exit_code(rc);
     goto done;
   }
   ns_timer_stop(&timers, tg);
-  if ((rc = sim_check(&s, &g, &err))) {
+  if ((rc = sim_check(sp, &g, &err))) {
     fprintf(stderr, "nervesim: %s\n", err.msg);
     geometry_destroy(&g);
     rc = cli_exit_code(rc);
     goto done;
   }
-  if (!c.quiet) sim_describe(stdout, &s, &g);
+  if (!c.quiet) sim_describe(stdout, sp, &g);
   NsH5 h;
   if (io_create(&h, c.out, c.force, &err)) {
     fprintf(stderr, "nervesim: %s\n", err.msg);
@@ -236,15 +240,15 @@ int cmd_run(int argc, char **argv, const char *self) {
                    .ckpt_every_ms = c.every_ms, .out_path = c.out, .resume = ck,
                    .resume_path = c.resume};
   SimResult res;
-  rc = sim_run(&s, &g, h.file, &sum, &so, &res, &err);
+  rc = sim_run(sp, &g, h.file, &sum, &so, &res, &err);
   int to = ns_timer_id(&timers, "output");
   ns_timer_start(&timers, to);
-  if (!rc && (output_write_scene(h.file, &s) || output_write_geometry(h.file, &g) ||
+  if (!rc && (output_write_scene(h.file, sp) || output_write_geometry(h.file, &g) ||
               output_write_summary(h.file, &sum))) {
     snprintf(err.msg, sizeof err.msg, "%.900s: writing the output failed (disk full?)", h.tmp);
     rc = NS_ERR_IO;
   }
-  int xdmf = !rc && s.output.xdmf;
+  int xdmf = !rc && sp->output.xdmf;
   if (xdmf && output_write_xdmf(c.out, h.file, &g, &err)) rc = NS_ERR_IO;
   if (!rc && io_commit(&h, &err)) rc = NS_ERR_IO;
   if (rc) io_abort(&h);
@@ -270,6 +274,6 @@ int cmd_run(int argc, char **argv, const char *self) {
     if (c.profile) ns_timers_print(stdout, &timers, ns_wtime() - t0);
   }
 done:
-  if (ck >= 0) H5Fclose(ck);
+  cmd_run_setup_free(&su);
   return rc;
 }

@@ -240,20 +240,27 @@ static void sweep_help(FILE *f) {
              "checkpoints, and running the sweep again resumes them.\n");
 }
 
-int cmd_sweep(int argc, char **argv, const char *self) {
-  const char *path = NULL;
-  int jobs = 1, threads = 0, dry = 0;
-  const char *every = NULL;
+int cmd_sweep_parse(int argc, char **argv, SweepArgs *c) {
+  memset(c, 0, sizeof *c);
+  c->jobs = 1;
   for (int i = 1; i < argc; i++) {
     if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) return sweep_help(stdout), 0;
-    else if (!strcmp(argv[i], "-j") && i + 1 < argc) jobs = atoi(argv[++i]);
-    else if (!strcmp(argv[i], "--threads") && i + 1 < argc) threads = atoi(argv[++i]);
-    else if (!strcmp(argv[i], "--dry-run")) dry = 1;
-    else if (!strcmp(argv[i], "--checkpoint-every-ms") && i + 1 < argc) every = argv[++i];
-    else if (argv[i][0] != '-' && !path) path = argv[i];
+    else if (!strcmp(argv[i], "-j") && i + 1 < argc) c->jobs = atoi(argv[++i]);
+    else if (!strcmp(argv[i], "--threads") && i + 1 < argc) c->threads = atoi(argv[++i]);
+    else if (!strcmp(argv[i], "--dry-run")) c->dry = 1;
+    else if (!strcmp(argv[i], "--checkpoint-every-ms") && i + 1 < argc) c->every = argv[++i];
+    else if (argv[i][0] != '-' && !c->path) c->path = argv[i];
     else return sweep_help(stderr), NS_EXIT_USAGE;
   }
-  if (!path || jobs < 1 || jobs > 64 || threads < 0) return sweep_help(stderr), NS_EXIT_USAGE;
+  if (!c->path || c->jobs < 1 || c->jobs > 64 || c->threads < 0)
+    return sweep_help(stderr), NS_EXIT_USAGE;
+  return CLI_GO;
+}
+
+int cmd_sweep(const SweepArgs *c, const char *self) {
+  const char *path = c->path, *every = c->every;
+  int jobs = c->jobs, threads = c->threads;
+  const int dry = c->dry;
   if (!threads) {
     long nc = sysconf(_SC_NPROCESSORS_ONLN);
     threads = nc > jobs ? (int)(nc / jobs) : 1;
