@@ -263,8 +263,8 @@ typedef struct {
 static int scene_ini_handler(void *user, const char *section, const char *name, const char *value) {
   ParseCtx *c = user;
   int lineno = c->reader.line;
-  c->err_line = lineno; /* the line of the error, if this call reports one */
-  if (c->failed) return 1;
+  if (c->failed) return 1; /* the first error stands: err_line stays its line */
+  c->err_line = lineno;    /* the line of the error, if this call reports one */
   char where[600];
   snprintf(where, sizeof where, "%s:%d: ", c->path, lineno);
   const NsKey *k = scene_key_find(section, name);
