@@ -67,7 +67,7 @@ TEST_BIN := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC))
 BENCH_SRC:= $(wildcard perf/bench_*.c)
 BENCH_BIN:= $(patsubst perf/%.c,$(BUILD)/perf/%,$(BENCH_SRC))
 
-.PHONY: paper-checks all check verify bench run deps format clean tidy info depcheck docs fuzz workprecision memcheck
+.PHONY: paper-checks all check verify bench run deps format clean tidy info depcheck docs fuzz fuzz-cli workprecision memcheck
 .SECONDARY:
 
 all: depcheck $(BIN)
@@ -103,6 +103,7 @@ check: depcheck $(BIN) $(TEST_BIN)
 verify: depcheck $(BIN) $(TEST_BIN)
 	@OMP_NUM_THREADS=$(THREADS) BUILD=$(BUILD) PYTHON=$(PYTHON) NS_VERIFY=1 bash tests/run.sh $(TEST_BIN)
 	$(MAKE) fuzz FUZZ_SECONDS=$(FUZZ_SECONDS)
+	$(MAKE) fuzz-cli FUZZ_SECONDS=$(FUZZ_SECONDS)
 	$(MAKE) memcheck
 	$(MAKE) paper-checks
 
@@ -155,6 +156,21 @@ fuzz:
 	  -fsanitize=fuzzer,address,undefined $(FUZZ_SRC) -linih -lm -o build/fuzz/fuzz_scene
 	cd build/fuzz && ./fuzz_scene -max_total_time=$(FUZZ_SECONDS) -max_len=4096 \
 	  -timeout=10 corpus ../../tests/fuzz/corpus
+
+# The command line (tests/fuzz/fuzz_cli.c: argv words, one per line, through cli_parse and
+# the commands' side-effect-free parts, in a temporary directory). Every library source with
+# clang, no OpenMP; stdout/stderr of the target closed (-close_fd_mask=3), crash reports kept.
+# New inputs land in build/fuzz/cli_corpus; the ones that found bugs go to tests/fuzz/cli_corpus,
+# which tests/test_fuzz_replay.c replays in `make check`.
+FUZZ_CLI_SRC = tests/fuzz/fuzz_cli.c $(LIB_SRC)
+FUZZ_CLI_LIBS = $(foreach p,$(PKGS),$(call pkg_flags,$(p),libs)) -lm
+fuzz-cli: depcheck
+	@mkdir -p build/fuzz/cli_corpus
+	clang -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -g -O1 -Wno-unknown-pragmas \
+	  $(filter-out -MMD -MP,$(CPPFLAGS)) -fsanitize=fuzzer,address,undefined \
+	  $(FUZZ_CLI_SRC) $(FUZZ_CLI_LIBS) -o build/fuzz/fuzz_cli
+	cd build/fuzz && ./fuzz_cli -max_total_time=$(FUZZ_SECONDS) -max_len=2048 -timeout=20 \
+	  -close_fd_mask=3 -dict=../../tests/fuzz/cli.dict cli_corpus ../../tests/fuzz/cli_corpus
 
 # Regenerate the README's scene key reference from the schema (tests check they agree).
 docs: $(BIN)

@@ -235,6 +235,7 @@ static void on_signal(int sig) { stop_sig = sig; }
 
 void ckpt_signals_install(int restart) {
   const char *e = getenv("NERVESIM_STOP_AFTER_STEPS");
+  stop_after = -1; /* a second install (the CLI fuzz target's) sees the variable as it is now */
   if (e && *e) {
     char *end;
     long n = strtol(e, &end, 10);
