@@ -1,7 +1,10 @@
 /* Shared CLI helpers: --set handling and scene loading with one error path. */
 #include "cli.h"
 
+#include <errno.h>
+#include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "nervesim/common.h"
@@ -25,6 +28,29 @@ int cli_take_set(SceneArgs *a, int argc, char **argv, int *i) {
   }
   a->sets[a->nsets++] = v;
   return 1;
+}
+
+int cli_parse_int(const char *opt, const char *v, int lo, int hi, int *out) {
+  char *end;
+  errno = 0;
+  long n = strtol(v, &end, 10);
+  if (!*v || *end || errno || n < lo || n > hi) {
+    fprintf(stderr, "nervesim: %s '%s': expected an integer in [%d, %d]\n", opt, v, lo, hi);
+    return -1;
+  }
+  *out = (int)n;
+  return 0;
+}
+
+int cli_parse_ms(const char *opt, const char *v, double *out) {
+  char *end;
+  double x = strtod(v, &end);
+  if (!*v || *end || !(x > 0) || !isfinite(x)) {
+    fprintf(stderr, "nervesim: %s '%s': expected a time > 0 (ms)\n", opt, v);
+    return -1;
+  }
+  *out = x;
+  return 0;
 }
 
 int cli_load_scene(const SceneArgs *a, Scene *s) {

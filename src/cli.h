@@ -19,6 +19,9 @@ typedef struct {
 
 /* Consume --set X / --set=X at argv[*i]; returns 1 if it was one, -1 on error. */
 int cli_take_set(SceneArgs *a, int argc, char **argv, int *i);
+/* An option's value: an integer in [lo, hi], or a time > 0 (ms). Prints the error, returns -1. */
+int cli_parse_int(const char *opt, const char *v, int lo, int hi, int *out);
+int cli_parse_ms(const char *opt, const char *v, double *out);
 /* Defaults, file, overrides, validation. Prints the error and returns an exit code. */
 int cli_load_scene(const SceneArgs *a, Scene *s);
 int cli_exit_code(int status);

@@ -36,28 +36,6 @@ static void run_help(FILE *f) {
              "                -o defaults to the output it was made for\n");
 }
 
-static int parse_threads(const char *v, int *out) {
-  char *end;
-  long n = strtol(v, &end, 10);
-  if (*end || n < 1 || n > 1024) {
-    fprintf(stderr, "nervesim: --threads '%s': expected an integer in [1, 1024]\n", v);
-    return -1;
-  }
-  *out = (int)n;
-  return 0;
-}
-
-static int parse_ms(const char *v, double *out) {
-  char *end;
-  double x = strtod(v, &end);
-  if (*end || !(x > 0) || !isfinite(x)) {
-    fprintf(stderr, "nervesim: --checkpoint-every-ms '%s': expected a time > 0 (ms)\n", v);
-    return -1;
-  }
-  *out = x;
-  return 0;
-}
-
 static void set_threads(int n) {
 #ifdef _OPENMP
   if (n > 0) omp_set_num_threads(n);
@@ -83,9 +61,9 @@ int cmd_run_parse(int argc, char **argv, RunArgs *c) {
     if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) return run_help(stdout), 0;
     else if (!strcmp(argv[i], "-o") && i + 1 < argc) c->out = argv[++i];
     else if (!strcmp(argv[i], "--threads") && i + 1 < argc) {
-      if (parse_threads(argv[++i], &c->threads)) return NS_EXIT_USAGE;
+      if (cli_parse_int("--threads", argv[++i], 1, 1024, &c->threads)) return NS_EXIT_USAGE;
     } else if (!strcmp(argv[i], "--checkpoint-every-ms") && i + 1 < argc) {
-      if (parse_ms(argv[++i], &c->every_ms)) return NS_EXIT_USAGE;
+      if (cli_parse_ms("--checkpoint-every-ms", argv[++i], &c->every_ms)) return NS_EXIT_USAGE;
     } else if (!strcmp(argv[i], "--resume") && i + 1 < argc) c->resume = argv[++i];
     else if (!strcmp(argv[i], "--quiet")) c->quiet = 1;
     else if (!strcmp(argv[i], "--profile")) c->profile = 1;

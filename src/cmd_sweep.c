@@ -245,15 +245,18 @@ int cmd_sweep_parse(int argc, char **argv, SweepArgs *c) {
   c->jobs = 1;
   for (int i = 1; i < argc; i++) {
     if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) return sweep_help(stdout), 0;
-    else if (!strcmp(argv[i], "-j") && i + 1 < argc) c->jobs = atoi(argv[++i]);
-    else if (!strcmp(argv[i], "--threads") && i + 1 < argc) c->threads = atoi(argv[++i]);
-    else if (!strcmp(argv[i], "--dry-run")) c->dry = 1;
-    else if (!strcmp(argv[i], "--checkpoint-every-ms") && i + 1 < argc) c->every = argv[++i];
-    else if (argv[i][0] != '-' && !c->path) c->path = argv[i];
+    else if (!strcmp(argv[i], "-j") && i + 1 < argc) {
+      if (cli_parse_int("-j", argv[++i], 1, 64, &c->jobs)) return NS_EXIT_USAGE;
+    } else if (!strcmp(argv[i], "--threads") && i + 1 < argc) { /* 0: cores / jobs */
+      if (cli_parse_int("--threads", argv[++i], 0, 1024, &c->threads)) return NS_EXIT_USAGE;
+    } else if (!strcmp(argv[i], "--dry-run")) c->dry = 1;
+    else if (!strcmp(argv[i], "--checkpoint-every-ms") && i + 1 < argc) { /* checked here, */
+      double ms;                                      /* not by every scene's run */
+      if (cli_parse_ms("--checkpoint-every-ms", c->every = argv[++i], &ms)) return NS_EXIT_USAGE;
+    } else if (argv[i][0] != '-' && !c->path) c->path = argv[i];
     else return sweep_help(stderr), NS_EXIT_USAGE;
   }
-  if (!c->path || c->jobs < 1 || c->jobs > 64 || c->threads < 0)
-    return sweep_help(stderr), NS_EXIT_USAGE;
+  if (!c->path) return sweep_help(stderr), NS_EXIT_USAGE;
   return CLI_GO;
 }
 

@@ -15,6 +15,13 @@ check() { local name=$1; shift; if "$@" >/dev/null 2>&1; then ok "$name"; else b
 check version "$NS" --version
 for c in run info report sweep; do check "help_$c" "$NS" $c --help; done
 "$NS" frobnicate >/dev/null 2>&1 && bad unknown_command "exit 0" || ok unknown_command
+# Option values are checked whole, before anything runs (sweep used atoi: '-j 2x' ran 2 jobs
+# and a bad --checkpoint-every-ms failed every scene instead of the sweep).
+for o in "-j 2x" "-j 0" "--threads 1.5" "--checkpoint-every-ms abc"; do
+  msg=$("$NS" sweep "$ROOT/scenes/paper/study.ini" $o --dry-run 2>&1); rc=$?
+  [ $rc -eq 1 ] && grep -qF "'${o#* }'" <<<"$msg" && ok "sweep_rejects_${o// /_}" \
+    || bad "sweep_rejects_${o// /_}" "rc=$rc $msg"
+done
 
 # Bad --set: non-zero, names the key, leaves no output.
 msg=$("$NS" run "$ROOT/scenes/default.ini" --set bundle.diamter_um=1 -o "$T/x.h5" 2>&1); rc=$?
