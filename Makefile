@@ -170,7 +170,8 @@ fuzz-cli: depcheck
 	  $(filter-out -MMD -MP,$(CPPFLAGS)) -fsanitize=fuzzer,address,undefined \
 	  $(FUZZ_CLI_SRC) $(FUZZ_CLI_LIBS) -o build/fuzz/fuzz_cli
 	cd build/fuzz && ./fuzz_cli -max_total_time=$(FUZZ_SECONDS) -max_len=2048 -timeout=20 \
-	  -close_fd_mask=3 -dict=../../tests/fuzz/cli.dict cli_corpus ../../tests/fuzz/cli_corpus
+	  -close_fd_mask=3 -artifact_prefix=$(CURDIR)/build/fuzz/ -dict=../../tests/fuzz/cli.dict \
+	  cli_corpus ../../tests/fuzz/cli_corpus
 
 # Regenerate the README's scene key reference from the schema (tests check they agree).
 docs: $(BIN)

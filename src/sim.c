@@ -14,11 +14,23 @@
 #include "sim_mech.h"
 #include "sim_probes.h"
 
-int sim_check(const Scene *s, const Geometry *g, NsError *err) {
-  if (s->membrane.enabled) {
-    int rc = elec_check(s, g, err);
-    if (rc) return rc;
+int sim_check_fibre_list(const NsList *l, const char *name, int nf, NsError *err) {
+  for (int i = 0; i < l->n; i++) {
+    double v = l->v[i];
+    if (v != floor(v) || v < 1 || v > nf) {
+      ns_err(err, "%s: entry %g is not a fibre number in 1..%d", name, v, nf);
+      return NS_ERR_INPUT;
+    }
   }
+  return NS_OK;
+}
+
+int sim_check(const Scene *s, const Geometry *g, NsError *err) {
+  /* both modules' probes read it (a mechanics-only scene indexed past the fibres with it) */
+  int rc = sim_check_fibre_list(&s->output.probe_fibres, "[output] probe_fibres",
+                                g->bundle.nfibre, err);
+  if (rc) return rc;
+  if (s->membrane.enabled && (rc = elec_check(s, g, err))) return rc;
   if (s->mechanics.enabled) {
     MechParams p;
     return mechs_params(&p, s, g, err);

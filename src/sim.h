@@ -27,6 +27,8 @@ typedef struct {
   double ckpt_t_ms;
 } SimResult;
 
+/* Every entry of a fibre list (probe_fibres, traumatised_fibres) a fibre number in 1..nf. */
+int sim_check_fibre_list(const NsList *l, const char *name, int nf, NsError *err);
 /* Checks that need the geometry, before any output is created. */
 int sim_check(const Scene *s, const Geometry *g, NsError *err);
 /* Runs the scene's time loop, writes /probes, /fields and /mechanics into out and adds the

@@ -21,6 +21,7 @@
 
 #include "nervesim/cable.h"
 #include "nervesim/common.h"
+#include "sim.h"
 
 enum { Q_T, Q_V, Q_M, Q_H, Q_N, Q_THETA, Q_ENA, Q_EK, NQ };
 static const char *QNAME[NQ] = {"time_ms", "V_mV", "m", "h", "n", "theta_mV", "E_Na_mV", "E_K_mV"};
@@ -100,16 +101,10 @@ int elec_check(const Scene *s, const Geometry *g, NsError *err) {
     ns_err(err, "[stimulus] fibre = %d but the bundle has %d fibres", s->stimulus.fibre, nf);
     return NS_ERR_INPUT;
   }
-  const NsList *lists[2] = {&s->membrane.traumatised_fibres, &s->output.probe_fibres};
-  const char *names[2] = {"[membrane] traumatised_fibres", "[output] probe_fibres"};
-  for (int l = 0; l < 2; l++)
-    for (int i = 0; i < lists[l]->n; i++) {
-      double v = lists[l]->v[i];
-      if (v != floor(v) || v < 1 || v > nf) {
-        ns_err(err, "%s: entry %g is not a fibre number in 1..%d", names[l], v, nf);
-        return NS_ERR_INPUT;
-      }
-    }
+  if (sim_check_fibre_list(&s->membrane.traumatised_fibres, "[membrane] traumatised_fibres",
+                           nf, err) ||
+      sim_check_fibre_list(&s->output.probe_fibres, "[output] probe_fibres", nf, err))
+    return NS_ERR_INPUT;
   if (s->numerics.dt_us * 1e-3 > s->scene.t_end_ms) {
     ns_err(err, "[numerics] dt_us = %g is longer than the run ([scene] t_end_ms = %g)",
             s->numerics.dt_us, s->scene.t_end_ms);

@@ -9,6 +9,7 @@
 #include <string.h>
 
 #include "nervesim/common.h"
+#include "sim.h"
 
 enum { MQ_T, MQ_UX, MQ_UZ, MQ_ETOT, MQ_PE, MQ_AREAL, NMQ };
 static const char *MQNAME[NMQ] = {"time_ms", "ux_nm", "uz_nm", "Etot", "PE", "areal_strain"};
@@ -128,7 +129,9 @@ int mechs_create(Mechs **out, const Scene *s, const Geometry *g, NsError *err) {
   m->g = g;
   m->on_ms = s->load.on_ms, m->off_ms = s->load.off_ms, m->ramp_ms = s->load.ramp_ms;
   MechParams p;
-  int rc = mechs_params(&p, s, g, err);
+  int rc = sim_check_fibre_list(&s->output.probe_fibres, "[output] probe_fibres",
+                                g->bundle.nfibre, err); /* info calls this without sim_check */
+  if (!rc) rc = mechs_params(&p, s, g, err);
   if (rc) return rc;
   if ((rc = mech_create(&m->st, &g->grid, &p, g->region))) {
     ns_err(err, "mechanics: %s", m->st.errmsg[0] ? m->st.errmsg : "cannot create the solid");

@@ -138,6 +138,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   argv[argc] = NULL;
   CliArgs c;
   if (cli_parse(argc, argv, &c) == CLI_GO && !outside) fz_dispatch(&c);
+  /* an HDF5 file or object left open is a leak LeakSanitizer does not see (HDF5 holds it) */
+  if (H5Fget_obj_count(H5F_OBJ_ALL, H5F_OBJ_ALL) != 0) abort();
   fz_leave();
   free(text);
   return 0;
