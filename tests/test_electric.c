@@ -165,6 +165,20 @@ static void test_explicit_step_above_limit_refused(void **st) {
 }
 
 
+/* The electrical side of scenes/bundle_electrical.ini with overrides, created (s, g kept:
+ * the Elec refers to them). */
+static Elec *elec_of(const char **sets, size_t n, Scene *s, Geometry *g, NsError *err) {
+  scene_defaults(s);
+  if (scene_load_file(s, "scenes/bundle_electrical.ini", err)) fail_msg("%s", err->msg);
+  for (size_t i = 0; i < n; i++)
+    if (scene_set(s, sets[i], err)) fail_msg("%s", err->msg);
+  if (scene_validate(s, err)) fail_msg("%s", err->msg);
+  if (geometry_create(g, s, err)) fail_msg("%s", err->msg);
+  Elec *e = NULL;
+  if (elec_check(s, g, err) || elec_create(&e, s, g, err)) fail_msg("%s", err->msg);
+  return e;
+}
+
 /* A gate outside [0, 1] is a fault wherever it is, the left-shifted (CLS) gates included:
  * the kernel counts it, and the report must name the gate, the patch and its fibre (before,
  * a CLS gate was counted but not found, and the step went on without its cable update). */
@@ -173,15 +187,8 @@ static void test_gate_out_of_range_reported(void **st) {
   const char *sets[] = {"membrane.AC=1", "membrane.trauma_strain=0", "scene.t_end_ms=1"};
   NsError err = {{0}};
   Scene s;
-  scene_defaults(&s);
-  if (scene_load_file(&s, "scenes/bundle_electrical.ini", &err)) fail_msg("%s", err.msg);
-  for (size_t i = 0; i < sizeof sets / sizeof *sets; i++)
-    if (scene_set(&s, sets[i], &err)) fail_msg("%s", err.msg);
-  if (scene_validate(&s, &err)) fail_msg("%s", err.msg);
   Geometry g;
-  if (geometry_create(&g, &s, &err)) fail_msg("%s", err.msg);
-  Elec *e = NULL;
-  if (elec_check(&s, &g, &err) || elec_create(&e, &s, &g, &err)) fail_msg("%s", err.msg);
+  Elec *e = elec_of(sets, sizeof sets / sizeof *sets, &s, &g, &err);
   NsTimers tm = {0};
   MembraneState *ms = elec_membrane(e);
   assert_true(ms->cls);
@@ -218,15 +225,8 @@ static double *lin_run(const char *method, const char *coupling, double dt_us, i
                         "scene.t_end_ms=3", sdt, smeth, scpl};
   NsError err = {{0}};
   Scene s;
-  scene_defaults(&s);
-  if (scene_load_file(&s, "scenes/bundle_electrical.ini", &err)) fail_msg("%s", err.msg);
-  for (size_t i = 0; i < sizeof sets / sizeof *sets; i++)
-    if (scene_set(&s, sets[i], &err)) fail_msg("%s", err.msg);
-  if (scene_validate(&s, &err)) fail_msg("%s", err.msg);
   Geometry g;
-  if (geometry_create(&g, &s, &err)) fail_msg("%s", err.msg);
-  Elec *e = NULL;
-  if (elec_check(&s, &g, &err) || elec_create(&e, &s, &g, &err)) fail_msg("%s", err.msg);
+  Elec *e = elec_of(sets, sizeof sets / sizeof *sets, &s, &g, &err);
   const long nst = lround(3.0e3 / dt_us), stride = lround(LIN_SAMPLE_STRIDE_NS * 1e-3 / dt_us);
   *np = g.patches.n;
   *nsamp = (int)(nst / stride);
