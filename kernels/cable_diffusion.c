@@ -549,3 +549,28 @@ ptrdiff_t cable_kernel_theta(const CableOp *op, const double *src, double dt, do
                              double *v, double *ws) {
   return cable_kernel_theta_lin(op, src, NULL, dt, theta, v, ws);
 }
+
+/* ---- TR-BDF2 second stage -----------------------------------------------------------------
+ * With M(V) = r(V) - G (V - V0) affine (r: diffusion + src, G the linearised membrane
+ * current about the step start V0), BDF2 through V0, Vg = V(t + gamma dt), V1 reads
+ *   C (V1 - B) / (w dt) = M(V1),  w = (1 - gamma)/(2 - gamma),
+ *   B = (Vg - (1 - gamma)^2 V0) / (gamma (2 - gamma)).
+ * Written as a backward-Euler delta step from Vg (V1 = Vg + dV, theta = 1, step w dt):
+ *   (C/(w dt) + A + G) dV = r(Vg) - G (Vg - V0) - C (Vg - B) / (w dt),
+ * and Vg - B = (1 - gamma)^2/(gamma (2 - gamma)) (V0 - Vg), so the extra source is
+ * ((1 - gamma)/(gamma dt) C - G)(Vg - V0). For gamma = 2 - sqrt 2, w dt = gamma dt / 2: the
+ * pivots of both stages are equal. Pointwise, one pass. */
+void cable_kernel_trbdf2_src(const CableOp *op, const double *src, const double *gmem,
+                             double gamma, double dt, const double *v0, const double *vg,
+                             double *out) {
+  const ptrdiff_t ld = op->ld, nn = (ptrdiff_t)op->nf * ld;
+  const double a = (1.0 - gamma) / (gamma * dt);
+  for (ptrdiff_t r = 0; r < nn; r += ld) {
+    const double *restrict ic = op->invc + r, *restrict x0 = v0 + r, *restrict xg = vg + r;
+    const double *restrict s = src ? src + r : NULL, *restrict g = gmem ? gmem + r : NULL;
+    double *restrict o = out + r;
+    NS_PRAGMA_SIMD
+    for (int k = 0; k < op->n; k++)
+      o[k] = (s ? s[k] : 0.0) + (a / ic[k] - (g ? g[k] : 0.0)) * (xg[k] - x0[k]);
+  }
+}

@@ -490,11 +490,11 @@ int scene_validate(const Scene *s, NsError *err) {
     ns_err(err, "%s[material] region_nu needs 3 values (ECM, ICM, myelin)", w);
     return -1;
   }
-  /* cable.method: auto|explicit|rkl2|implicit|cn = 0..4 (CableMethod) */
-  if (s->numerics.current_coupling == NS_COUPLING_LINEARIZED && s->cable.method != 3 &&
-      s->cable.method != 4) {
-    ns_err(err, "%s[numerics] current_coupling = linearized needs [cable] method = implicit "
-            "or cn (an explicit or RKL2 cable step has no implicit system to linearise in)", w);
+  /* cable.method: auto|explicit|rkl2|implicit|cn|trbdf2 = 0..5 (CableMethod) */
+  if (s->numerics.current_coupling == NS_COUPLING_LINEARIZED && s->cable.method < 3) {
+    ns_err(err, "%s[numerics] current_coupling = linearized needs [cable] method = implicit, "
+            "cn or trbdf2 (an explicit or RKL2 cable step has no implicit system to linearise "
+            "in)", w);
     return -1;
   }
   const NsList *edges[3] = {&s->grid.x_edges_um, &s->grid.y_edges_um, &s->grid.z_edges_um};

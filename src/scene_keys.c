@@ -128,12 +128,13 @@ static const NsKey KEYS[] = {
      "fibres share an extracellular longitudinal conductor (N+1 cable model); else grounded"},
     {"cable", "rho_e_ohm_cm", NS_KEY_DOUBLE, OFF(cable.rho_e_ohm_cm), "70", 1e-3, 1e6, NULL,
      "ohm cm", "extracellular resistivity for the ephaptic option [R]"},
-    {"cable", "method", NS_KEY_ENUM, OFF(cable.method), "implicit", 0, 0,
-     "auto|explicit|rkl2|implicit|cn", "",
-     "implicit: backward Euler (L-stable, 1st order); cn: Crank-Nicolson (with the linearized "
-     "current the second-order Hines/NEURON scheme, 40x more accurate on unmyelinated fibres, "
-     "but it rings at myelinated node edges: README decisions); auto: explicit when the "
-     "membrane step is within the diffusion limit, else RKL2 super-steps"},
+    {"cable", "method", NS_KEY_ENUM, OFF(cable.method), "trbdf2", 0, 0,
+     "auto|explicit|rkl2|implicit|cn|trbdf2", "",
+     "trbdf2: TR-BDF2, L-stable and (with the linearized current) second order, two solves "
+     "per step; implicit: backward Euler (L-stable, 1st order); cn: Crank-Nicolson (the "
+     "Hines/NEURON second-order scheme, but it rings at myelinated node edges: README "
+     "decisions); auto: explicit when the membrane step is within the diffusion limit, else "
+     "RKL2 super-steps"},
     {"cable", "rkl2_stages", NS_KEY_INT, OFF(cable.rkl2_stages), "0", 0, 100000, NULL, "",
      "RKL2 stages per membrane step (0 = the fewest that are stable)"},
 
@@ -253,8 +254,9 @@ static const NsKey KEYS[] = {
      0, "explicit|linearized|auto", "",
      "ionic current in the cable step: explicit = frozen at the step start (first order); "
      "linearized = I + dI/dV (V_new - V) inside the implicit solve (needs cable.method = "
-     "implicit or cn; with cn second order, the Hines/NEURON Crank-Nicolson scheme); auto = "
-     "linearized with an implicit or cn cable, else explicit"},
+     "implicit, cn or trbdf2; with cn or trbdf2 second order, cn being the Hines/NEURON "
+     "Crank-Nicolson scheme); auto = linearized with an implicit, cn or trbdf2 cable, else "
+     "explicit"},
 
     {"output", "probe_interval_ms", NS_KEY_DOUBLE, OFF(output.probe_interval_ms), "0.05", 1e-6,
      1e6, NULL, "ms", "sampling interval of probe time series"},

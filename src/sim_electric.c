@@ -332,7 +332,7 @@ int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
   e->method = s->cable.method;
   e->linearized = s->numerics.current_coupling == NS_COUPLING_LINEARIZED ||
                   (s->numerics.current_coupling == NS_COUPLING_AUTO &&
-                   (s->cable.method == CABLE_IMPLICIT || s->cable.method == CABLE_CN));
+                   s->cable.method >= CABLE_IMPLICIT); /* implicit, cn, trbdf2 */
   membrane_params_from_scene(&e->mp, s);
   e->alpha_mV2 = e->mp.alpha_per_mV2;
   ptrdiff_t np = g->patches.n;
@@ -664,7 +664,7 @@ void elec_describe(FILE *out, const Scene *s, const Geometry *g) {
   const Cable *c = &e->cable;
   double dt = e->dt, gmax = s->membrane.gNa_mS_cm2 + s->membrane.gK_mS_cm2 + s->membrane.gL_mS_cm2;
   double dt_mem = 2 * s->membrane.cm_uF_cm2 / gmax; /* explicit-in-I bound, all channels open */
-  int method = s->cable.method, implicit = method == CABLE_IMPLICIT || method == CABLE_CN;
+  int method = s->cable.method, implicit = method >= CABLE_IMPLICIT;
   int stages = implicit || (method == CABLE_AUTO && dt <= c->dt_expl) || method == CABLE_EXPLICIT
                    ? 1 : cable_rkl2_stages(dt, c->dt_expl);
   if (stages > 1 && s->cable.rkl2_stages > stages) stages = s->cable.rkl2_stages;
@@ -672,7 +672,8 @@ void elec_describe(FILE *out, const Scene *s, const Geometry *g) {
   double nodes = (double)c->nf * c->n;
   static const char *mname[] = {"explicit step", "explicit step (refused above the limit)",
                                 "RKL2 super-steps", "backward Euler (implicit)",
-                                "Crank-Nicolson (implicit)"};
+                                "Crank-Nicolson (implicit)",
+                                "TR-BDF2 (implicit, L-stable, 2 solves per step)"};
   int shown = method == CABLE_AUTO ? (stages > 1 ? 2 : 0) : method;
   fprintf(out, "electrical: %td membrane patches, %d cables x %d nodes, gates %s%s\n",
           g->patches.n, c->nf, c->n, (const char *[]){"Rush-Larsen", "forward Euler", "Strang RL2"}[e->scheme],
@@ -685,8 +686,8 @@ void elec_describe(FILE *out, const Scene *s, const Geometry *g) {
           method == CABLE_EXPLICIT && dt > c->dt_expl ? ": dt is above the limit, the run is refused" : "");
   if (e->linearized)
     fprintf(out, "  ionic current linearised in the %s solve (G = dI/dV on the diagonal)%s\n",
-            method == CABLE_CN ? "Crank-Nicolson" : "backward-Euler",
-            method == CABLE_CN && e->scheme != MEMBRANE_GATES_FE
+            method == CABLE_CN ? "Crank-Nicolson" : method == CABLE_TRBDF2 ? "TR-BDF2" : "backward-Euler",
+            method != CABLE_IMPLICIT && e->scheme != MEMBRANE_GATES_FE
                 ? ": second order (staggered gates)" : ": first order");
   if (stages > 1)
     fprintf(out, "  RKL2: %d stages per membrane step (bound dt_expl (s^2+s-2)/4 = %.4g ms)\n",

@@ -278,9 +278,10 @@ static void test_stability_limit(void **st) {
 
 static void test_charge_conservation(void **st) {
   (void)st;
-  static const char *name[] = {"explicit", "RKL2", "backward Euler", "Crank-Nicolson"};
-  static const CableMethod meth[] = {CABLE_EXPLICIT, CABLE_RKL2, CABLE_IMPLICIT, CABLE_CN};
-  for (int m = 0; m < 4; m++) {
+  static const char *name[] = {"explicit", "RKL2", "backward Euler", "Crank-Nicolson", "TR-BDF2"};
+  static const CableMethod meth[] = {CABLE_EXPLICIT, CABLE_RKL2, CABLE_IMPLICIT, CABLE_CN,
+                                     CABLE_TRBDF2};
+  for (int m = 0; m < 5; m++) {
     Cable c;
     make_graded(&c, 0, 0);
     double *v = cable_alloc_field(&c), *src = cable_alloc_field(&c), scale = 0;
@@ -292,7 +293,7 @@ static void test_charge_conservation(void **st) {
     const CableMethod me = meth[m];
     /* implicit: a step 1e3 x the explicit limit (one solve per step) */
     const double dt = m == 0 ? 0.9 * c.dt_expl : m == 1 ? 0.01 : 1e3 * c.dt_expl;
-    const int ops = m == 1 ? 1100 * cable_rkl2_stages(dt, c.dt_expl) : 1100; /* operator applications */
+    const int ops = m == 1 ? 1100 * cable_rkl2_stages(dt, c.dt_expl) : m == 4 ? 2200 : 1100; /* operator applications */
     for (int s = 0; s < 1000; s++) assert_int_equal(cable_step(&c, v, NULL, dt, me, NULL, &err), NS_OK);
     const double dq = fabs(cable_charge(&c, v, -1) - q0) / scale;
     /* with an injected current the charge grows by exactly I t */
@@ -309,7 +310,7 @@ static void test_charge_conservation(void **st) {
   }
 }
 
-/* Backward Euler (order 1) and Crank-Nicolson (order 2) against the matrix exponential on
+/* Backward Euler (order 1), Crank-Nicolson and TR-BDF2 (order 2) against the matrix exponential on
  * the graded passive cable (slow modes + the steady response to a frozen source, as the
  * RKL2 test), three step sizes; at a small step both agree with RKL2. */
 static double *run_field(Cable *c, const double *u0, const double *src, double T, int N,
@@ -329,9 +330,10 @@ static void test_theta_order(void **st) {
   double u0[64], src[64], ex[64];
   for (int k = 0; k < c.n; k++) src[k] = 0.02 * c.cap[k] * exp(-pow(c.zc[k] - 1.5, 2) / 0.5);
   smooth_problem(&c, src, T, u0, ex);
-  static const CableMethod meth[] = {CABLE_IMPLICIT, CABLE_CN};
+  static const CableMethod meth[] = {CABLE_IMPLICIT, CABLE_CN, CABLE_TRBDF2};
+  static const char *mname[] = {"backward Euler", "Crank-Nicolson", "TR-BDF2"};
   double ebe = 0.0;
-  for (int mi = 0; mi < 2; mi++) {
+  for (int mi = 0; mi < 3; mi++) {
     double e[3];
     CableStepInfo info;
     NsError err;
@@ -339,37 +341,42 @@ static void test_theta_order(void **st) {
     memcpy(v, u0, (size_t)c.n * sizeof *v);
     assert_int_equal(cable_step(&c, v, src, 0.2, meth[mi], &info, &err), NS_OK);
     assert_int_equal(info.method, meth[mi]);
-    assert_int_equal(info.stages, 1);
+    assert_int_equal(info.stages, mi == 2 ? 2 : 1); /* TR-BDF2: two solves */
     ns_free(v);
     for (int i = 0; i < 3; i++) e[i] = run_err(&c, u0, src, ex, T, 10 << i, meth[mi], NULL);
     const double p1 = log2(e[0] / e[1]), p2 = log2(e[1] / e[2]), want = mi ? 2.0 : 1.0;
     printf("%s (dt_expl=%.3e ms, dt up to %.0f x): max err %.3e %.3e %.3e at dt = "
-           "0.2/0.1/0.05 ms, order %.3f %.3f\n", mi ? "Crank-Nicolson" : "backward Euler",
+           "0.2/0.1/0.05 ms, order %.3f %.3f\n", mname[mi],
            c.dt_expl, 0.2 / c.dt_expl, e[0], e[1], e[2], p1, p2);
     assert_true(fabs(p1 - want) < 0.1 && fabs(p2 - want) < 0.1);
     if (!mi) ebe = e[0];
   }
-  /* dt = 2 us: BE, CN and RKL2 agree (BE to its O(dt) error) */
+  /* dt = 2 us: BE, CN, TR-BDF2 and RKL2 agree (BE to its O(dt) error) */
   const int N = 1000;
   double *vr = run_field(&c, u0, src, T, N, CABLE_RKL2);
   double *vb = run_field(&c, u0, src, T, N, CABLE_IMPLICIT);
   double *vc = run_field(&c, u0, src, T, N, CABLE_CN);
-  double db = 0, dc = 0, er = 0;
+  double *vt = run_field(&c, u0, src, T, N, CABLE_TRBDF2);
+  double db = 0, dc = 0, dtr = 0, er = 0;
   for (int k = 0; k < c.n; k++) {
     db = fmax(db, fabs(vb[k] - vr[k])); dc = fmax(dc, fabs(vc[k] - vr[k]));
-    er = fmax(er, fabs(vr[k] - ex[k]));
+    dtr = fmax(dtr, fabs(vt[k] - vr[k])); er = fmax(er, fabs(vr[k] - ex[k]));
   }
-  printf("dt = 2 us: |BE - RKL2| %.3e, |CN - RKL2| %.3e, |RKL2 - exact| %.3e mV\n", db, dc, er);
+  printf("dt = 2 us: |BE - RKL2| %.3e, |CN - RKL2| %.3e, |TR-BDF2 - RKL2| %.3e, |RKL2 - exact| "
+         "%.3e mV\n", db, dc, dtr, er);
   assert_true(db < 1.1 * ebe * (T / N) / 0.2); /* BE: its O(dt) error, scaled from dt = 0.2 */
-  assert_true(dc < 2e-5 && er < 1e-5);
-  ns_free(vr); ns_free(vb); ns_free(vc);
+  assert_true(dc < 2e-5 && dtr < 2e-5 && er < 1e-5);
+  ns_free(vr); ns_free(vb); ns_free(vc); ns_free(vt);
   cable_destroy(&c);
 }
 
 /* At 1e4 x the explicit limit: the stiffest sealed mode cos(pi (n-1)(k+1/2)/n) is damped by
  * exactly 1/(1 + l dt) per backward-Euler step and multiplied by (1 - l dt/2)/(1 + l dt/2)
- * ~ -1 per Crank-Nicolson step (A-stable only: it rings); rough random data decay
- * monotonically in the max norm and in energy under BE, CN keeps the energy bounded. */
+ * ~ -1 per Crank-Nicolson step (A-stable only: it rings); TR-BDF2 multiplies it by its
+ * stability function R(-l dt), R(z) = ((1 + g z/2)/(1 - g z/2) - (1 - g)^2) / (g (2 - g)
+ * (1 - g z/2)), g = 2 - sqrt 2, which -> 0 like 1/z (L-stable: ~5e-4 here, no ringing).
+ * Rough random data decay monotonically in the max norm and in energy under BE; CN and
+ * TR-BDF2 keep the energy non-increasing (|R| <= 1 on the real negative axis). */
 static void test_implicit_stability(void **st) {
   (void)st;
   const int n = 100;
@@ -379,9 +386,14 @@ static void test_implicit_stability(void **st) {
   const double lam = 2.0 * g / C * (1.0 - cos(PI * (n - 1) / n));
   double *v = cable_alloc_field(&c), phi[100];
   NsError err;
-  for (int mi = 0; mi < 2; mi++) {
-    const CableMethod me = mi ? CABLE_CN : CABLE_IMPLICIT;
-    const double want = mi ? (1.0 - 0.5 * lam * dt) / (1.0 + 0.5 * lam * dt) : 1.0 / (1.0 + lam * dt);
+  const double gm = 2.0 - sqrt(2.0), z = -lam * dt;
+  const double r_tr = ((1 + 0.5 * gm * z) / (1 - 0.5 * gm * z) - (1 - gm) * (1 - gm)) /
+                      (gm * (2 - gm) * (1 - 0.5 * gm * z));
+  static const char *mname[] = {"backward Euler", "Crank-Nicolson", "TR-BDF2"};
+  for (int mi = 0; mi < 3; mi++) {
+    const CableMethod me = mi == 2 ? CABLE_TRBDF2 : mi ? CABLE_CN : CABLE_IMPLICIT;
+    const double want = mi == 2 ? r_tr
+                        : mi ? (1.0 - 0.5 * lam * dt) / (1.0 + 0.5 * lam * dt) : 1.0 / (1.0 + lam * dt);
     double a_prev = 0.0, worst = 0.0, got = 0.0;
     for (int k = 0; k < n; k++) {
       phi[k] = cos(PI * (n - 1) * (k + 0.5) / n);
@@ -390,8 +402,8 @@ static void test_implicit_stability(void **st) {
     }
     const double nrm = a_prev;
     a_prev = 1.0;
-    /* BE: one step (the next would measure round-off below the 5e-5 factor); CN: three */
-    for (int s = 0; s < (mi ? 3 : 1); s++) {
+    /* BE, TR-BDF2: one step (the next would measure round-off below the 5e-5 factor); CN: three */
+    for (int s = 0; s < (mi == 1 ? 3 : 1); s++) {
       assert_int_equal(cable_step(&c, v, NULL, dt, me, NULL, &err), NS_OK);
       double a = 0.0;
       for (int k = 0; k < n; k++) a += (v[k] - c.op.v_bc) * phi[k];
@@ -401,9 +413,10 @@ static void test_implicit_stability(void **st) {
       a_prev = a;
     }
     printf("%s at 1e4 x limit: stiffest-mode factor per step %.9e (exact %.9e, rel err %.1e)\n",
-           mi ? "Crank-Nicolson" : "backward Euler", got, want, worst);
+           mname[mi], got, want, worst);
     assert_true(worst < 1e-8);
-    if (mi) assert_true(want < -0.999); /* CN rings: the sign flips, hardly damped */
+    if (mi == 1) assert_true(want < -0.999); /* CN rings: the sign flips, hardly damped */
+    if (mi == 2) assert_true(fabs(want) < 10.0 / (lam * dt)); /* L-stable: damped like 1/z */
     /* rough data */
     srand(5);
     for (int k = 0; k < n; k++) v[k] = c.op.v_bc + ((k % 2) ? 1.0 : -1.0) * rand() / RAND_MAX;

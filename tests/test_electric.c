@@ -215,18 +215,18 @@ static void test_gate_out_of_range_reported(void **st) {
  * most log2((1 - 1/16)/(1 - 1/256)) = -0.09 for CN at 2.5 us; so |p - 1| <= 0.15 and
  * |p - 2| <= 0.25 leave room for that and the pre-asymptotic rest. */
 enum { LIN_SAMPLE_STRIDE_NS = 40000 };
-static double *lin_run(const char *method, const char *coupling, double dt_us, int *nsamp,
-                       ptrdiff_t *np) {
+static double *lin_run_x(const char *method, const char *coupling, double dt_us,
+                         const char *extra, int *nsamp, ptrdiff_t *np) {
   char sdt[64], smeth[64], scpl[64];
   snprintf(sdt, sizeof sdt, "numerics.dt_us=%g", dt_us);
   snprintf(smeth, sizeof smeth, "cable.method=%s", method);
   snprintf(scpl, sizeof scpl, "numerics.current_coupling=%s", coupling);
   const char *sets[] = {"bundle.rows=1", "bundle.cols=1", "stimulus.fibre=1", "stimulus.start_ms=0.2",
-                        "scene.t_end_ms=3", sdt, smeth, scpl};
+                        "scene.t_end_ms=3", sdt, smeth, scpl, extra};
   NsError err = {{0}};
   Scene s;
   Geometry g;
-  Elec *e = elec_of(sets, sizeof sets / sizeof *sets, &s, &g, &err);
+  Elec *e = elec_of(sets, sizeof sets / sizeof *sets - !extra, &s, &g, &err);
   const long nst = lround(3.0e3 / dt_us), stride = lround(LIN_SAMPLE_STRIDE_NS * 1e-3 / dt_us);
   *np = g.patches.n;
   *nsamp = (int)(nst / stride);
@@ -243,6 +243,11 @@ static double *lin_run(const char *method, const char *coupling, double dt_us, i
   return tr;
 }
 
+static double *lin_run(const char *method, const char *coupling, double dt_us, int *nsamp,
+                       ptrdiff_t *np) {
+  return lin_run_x(method, coupling, dt_us, NULL, nsamp, np);
+}
+
 static double lin_err(const double *a, const double *b, size_t n) {
   double m = 0.0;
   for (size_t i = 0; i < n; i++) m = fmax(m, fabs(a[i] - b[i]));
@@ -257,10 +262,10 @@ static void test_linearized_coupling_order(void **st) {
   double vmax = -1e9;
   for (size_t i = 0; i < (size_t)ns * np; i++) vmax = fmax(vmax, ref[i]);
   assert_true(vmax > 20.0); /* the action potential is inside the window */
-  static const char *meth[2] = {"implicit", "cn"};
+  static const char *meth[3] = {"implicit", "cn", "trbdf2"};
   const double dts[3] = {10.0, 5.0, 2.5};
-  double e[2][3], ex = 0;
-  for (int m = 0; m < 2; m++) {
+  double e[3][3], ex = 0;
+  for (int m = 0; m < 3; m++) {
     for (int i = 0; i < 3; i++) {
       int n2;
       ptrdiff_t np2;
@@ -269,7 +274,7 @@ static void test_linearized_coupling_order(void **st) {
       e[m][i] = lin_err(v, ref, (size_t)ns * np);
       free(v);
     }
-    const double p1 = log2(e[m][0] / e[m][1]), p2 = log2(e[m][1] / e[m][2]), want = m + 1.0;
+    const double p1 = log2(e[m][0] / e[m][1]), p2 = log2(e[m][1] / e[m][2]), want = m ? 2.0 : 1.0;
     printf("linearized %-8s: L-inf %.4e %.4e %.4e mV at dt = 10/5/2.5 us, order %.3f %.3f "
            "(expected %.0f)\n", meth[m], e[m][0], e[m][1], e[m][2], p1, p2, want);
     const double tol = m ? 0.25 : 0.15;
@@ -284,6 +289,35 @@ static void test_linearized_coupling_order(void **st) {
   }
   printf("explicit current, implicit cable, dt = 10 us: L-inf %.4e mV\n", ex);
   assert_true(e[1][0] < 0.1 * ex); /* the point of it: CN linearised is far more accurate */
+  assert_true(e[2][0] < 0.1 * ex); /* and TR-BDF2 */
+  free(ref);
+}
+
+/* Myelinated fibre (nodes between passive myelinated internodes: sharp steps in C and g_m
+ * along the cable, stiff modes lambda dt >> 1 at 10 us): over every slice, Crank-Nicolson
+ * rings at the node edges (measured 7.6 mV L-inf on the default bundle at 10 us) while the
+ * L-stable TR-BDF2 keeps its second-order accuracy (0.033 mV there). Reference: TR-BDF2 at
+ * 1.25 us (its own error ~1/64 of the 10 us one). */
+static void test_trbdf2_myelinated_no_ringing(void **st) {
+  (void)st;
+  const char *my = "bundle.fibre_type=myelinated";
+  int ns, n2;
+  ptrdiff_t np, np2;
+  double *ref = lin_run_x("trbdf2", "linearized", 1.25, my, &ns, &np);
+  double vmax = -1e9, e[3];
+  for (size_t i = 0; i < (size_t)ns * np; i++) vmax = fmax(vmax, ref[i]);
+  assert_true(vmax > 20.0);
+  static const char *meth[3] = {"trbdf2", "cn", "implicit"};
+  for (int m = 0; m < 3; m++) {
+    double *v = lin_run_x(meth[m], "linearized", 10.0, my, &n2, &np2);
+    assert_int_equal(n2, ns);
+    e[m] = lin_err(v, ref, (size_t)ns * np);
+    free(v);
+  }
+  printf("myelinated, dt = 10 us, L-inf over all patches: trbdf2 %.4f, cn %.4f, implicit %.4f mV\n",
+         e[0], e[1], e[2]);
+  assert_true(e[0] < 0.5);      /* the accuracy target of the default step */
+  assert_true(e[0] < 0.2 * e[1] && e[0] < 0.2 * e[2]);
   free(ref);
 }
 
@@ -298,6 +332,7 @@ int main(void) {
       cmocka_unit_test(test_explicit_step_above_limit_refused),
       cmocka_unit_test(test_gate_out_of_range_reported),
       cmocka_unit_test(test_linearized_coupling_order),
+      cmocka_unit_test(test_trbdf2_myelinated_no_ringing),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -17,7 +17,7 @@ usage: workprecision.py [--bin build/nervesim] [--work build/wp] [--out perf]
                         [--repeats 3] [--single-above 10] [--scene NAME]... [--plan] [--no-run]
                         [--legacy-from perf/workprecision_20261212.csv]
 
-The plan has two parts per scene: FOCUS (the current default's dt ladder, the linearised
+The plan has two parts per scene: FOCUS (the default's and the previous default's dt ladders, the linearised
 coupling, the references) is always run; LEGACY (the other knobs of the first study: fe, rl2,
 RKL2, strict kernels, rl / cn at small dt) is run too unless --legacy-from names the CSV of an
 earlier study, whose rows for those cases are then carried over as they are (errors against
@@ -81,7 +81,9 @@ COMMON = ["output.probe_interval_ms=0.01", "output.xdmf=false"]
 FIBRE = 3
 LEVEL_MV = 0.0  # spike-time level
 TOL_LINF_MV, TOL_SPIKE_MS = 0.5, 0.05
-DEFAULT_CASE = dict(gate="rl", method="implicit", dt=10.0, fast=True, stages=0, lin=False)
+DEFAULT_CASE = dict(gate="rl", method="trbdf2", dt=10.0, fast=True, stages=0, lin=True)
+# (the default until 2026-12-12, rl / implicit / explicit current, first order: its ladder
+# stays in the plan for comparison)
 # Reference: Richardson extrapolation V(h) + (V(h) - V(2h)) / (2^p - 1) of the finest pair of
 # a series of order p (measured: the reference-free p3 column). rl / cn with the linearised
 # current is second order (Hines), so (4 V(h) - V(2h)) / 3 at h = 0.625 us leaves a third (or
@@ -100,19 +102,19 @@ def series(gate, method, dts=DTS, fast=True, stages=0, lin=False):
     return [dict(gate=gate, method=method, dt=d, fast=fast, stages=stages, lin=lin) for d in dts]
 
 
-# The plan. FOCUS: the current default's ladder (rl / implicit, explicit current), the
-# linearised coupling with Crank-Nicolson (second order; down to 40 us) and with backward
-# Euler, the reference pair; on the default scene also rl / cn with the explicit current (the
+# The plan. FOCUS: the default's ladder (rl / TR-BDF2, linearised current; second order,
+# L-stable), the previous default's (rl / implicit, explicit current), the linearised coupling
+# with Crank-Nicolson (second order; down to 40 us) and with backward Euler, the reference pair; on the default scene also rl / cn with the explicit current (the
 # same cable method without the linearisation), fe and rl2 gates with cn + linearised, and
 # the previous reference pair as a check of the new one.
 FOCUS = {
-    "default": (series("rl", "implicit") + series("rl", "cn", DTS[:3])
+    "default": (series("rl", "trbdf2", LIN_DTS, lin=True) + series("rl", "implicit") + series("rl", "cn", DTS[:3])
                 + series("rl", "cn", LIN_DTS, lin=True) + series("rl", "implicit", LIN_DTS[1:], lin=True)
                 + series("fe", "cn", DTS[:3], lin=True) + series("rl2", "cn", [10.0], lin=True)
                 + [dict(REF_CHECK), dict(ALT_REF[0]), dict(ALT_REF[1])]),
-    "strained": (series("rl", "implicit") + series("rl", "cn", LIN_DTS, lin=True)
+    "strained": (series("rl", "trbdf2", LIN_DTS, lin=True) + series("rl", "implicit") + series("rl", "cn", LIN_DTS, lin=True)
                  + series("rl", "implicit", LIN_DTS[1:], lin=True) + [dict(REF_CHECK)]),
-    "ac1": (series("rl", "implicit") + series("rl", "cn", LIN_DTS, lin=True)
+    "ac1": (series("rl", "trbdf2", LIN_DTS, lin=True) + series("rl", "implicit") + series("rl", "cn", LIN_DTS, lin=True)
             + series("rl", "implicit", LIN_DTS[1:], lin=True) + [dict(REF_CHECK)]),
 }
 # LEGACY: the first study's other knobs (explicit current). The cable method barely matters
@@ -239,7 +241,7 @@ def all_cases(scene, runnable=True):
 def estimate_s(c):
     """Rough single-run cost on this machine (fast kernels, 1 thread), for the plan."""
     per = {"rl": 0.11, "fe": 0.11, "rl2": 0.21}[c["gate"]] * (1.0 if c["fast"] else 5.0)
-    cab = {"implicit": 0.01, "cn": 0.01, "rkl2": 0.0}[c["method"]] + (0.005 if c.get("lin") else 0)
+    cab = {"implicit": 0.01, "cn": 0.01, "trbdf2": 0.02, "rkl2": 0.0}[c["method"]] + (0.005 if c.get("lin") else 0)
     if c["method"] == "rkl2":
         s = c["stages"] or math.ceil(math.sqrt(4 * c["dt"] * 1e-3 / 6.4e-7))
         cab = 0.00028 * s
@@ -557,6 +559,7 @@ def plot(rows, sc, path, nt):
              "rl2/implicit": ("tab:gray", "p"), "rl2/cn": ("tab:pink", ">"),
              "rl/implicit strict": ("tab:red", "D"), "rl/rkl2 500 stages": ("tab:brown", "<"),
              "rl/cn lin": ("black", "*"), "rl/implicit lin": ("tab:olive", "X"),
+             "rl/trbdf2 lin": ("tab:cyan", "h"),
              "fe/cn lin": ("tab:cyan", "d"), "rl2/cn lin": ("magenta", "h")}
     for i, ((lab, car), g) in enumerate(sorted(groups.items())):
         g.sort(key=lambda r: r["dt_us"])
@@ -581,7 +584,7 @@ def plot(rows, sc, path, nt):
          and r["status"] == "ok" and not r["carried"]]
     if d:
         ax.plot([d[0]["linf_mV"]], [d[0]["wall_s"]], "o", ms=14, mfc="none", mec="red", mew=1.5,
-                label="current default (rl/implicit, 10 us)")
+                label=f"default ({label(DEFAULT_CASE)}, {DEFAULT_CASE['dt']:g} us)")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("L-inf error of fibre #3 V(t) against the reference (mV)")
@@ -656,8 +659,8 @@ def write_md(rows, notes, scenes, path, args):
              f"`nervesim run` process, median of {args.repeats} repeats done in separate passes "
              f"(runs expected, from their step count, to take longer than {args.single_above:g} s "
              f"timed once, but for {', '.join(sorted(RETIME))}; `n` column; CPU time only "
-             f"recorded for the repeats). Relative cost: against the current default "
-             f"(rl / implicit / 10 µs) in the same scene. Tolerance: L∞ ≤ {TOL_LINF_MV} mV and "
+             f"recorded for the repeats). Relative cost: against the default "
+             f"({label(DEFAULT_CASE)} / {DEFAULT_CASE['dt']:g} µs) in the same scene. Tolerance: L∞ ≤ {TOL_LINF_MV} mV and "
              f"spike time within {TOL_SPIKE_MS} ms.\n")
     for sc in scenes:
         if sc not in notes:

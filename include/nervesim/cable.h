@@ -37,9 +37,15 @@ typedef enum { CABLE_END_SEALED = 0, CABLE_END_CLAMPED = 1 } CableEnd;
  *   (alternating sign, hardly damped). With dt = 10 us on 0.25 um slices (lambda_max dt ~
  *   3e4) sharp fronts and the first step after a stimulus onset oscillate node to node; use
  *   it for smooth problems, and note the operator splitting with the membrane is first
- *   order anyway. Both refactor from the current invc on every step (see cable_step). */
+ *   order anyway. Both refactor from the current invc on every step (see cable_step).
+ * CABLE_TRBDF2: TR-BDF2 (Bank et al. 1985, IEEE Trans. Electron Devices 32:1992; Hosea &
+ *   Shampine 1996, Appl. Numer. Math. 20:21), gamma = 2 - sqrt 2: a trapezoidal stage to
+ *   t + gamma dt, then BDF2 through t, t + gamma dt, t + dt. Second order and L-stable
+ *   (R(z) -> 0 as z -> -inf: stiff modes are damped like backward Euler, no ringing), two
+ *   solves with the same diagonal C / (gamma dt / 2) per step. */
 typedef enum {
-  CABLE_AUTO = 0, CABLE_EXPLICIT = 1, CABLE_RKL2 = 2, CABLE_IMPLICIT = 3, CABLE_CN = 4
+  CABLE_AUTO = 0, CABLE_EXPLICIT = 1, CABLE_RKL2 = 2, CABLE_IMPLICIT = 3, CABLE_CN = 4,
+  CABLE_TRBDF2 = 5
 } CableMethod;
 
 /* Inputs. Every per-node array is nf*n, row-major (fibre f, slice k at f*n+k), NULL = default. */
@@ -117,7 +123,7 @@ void cable_rkl2_coeffs(int s, int j, double *mu, double *nu, double *mut, double
 
 /* Advance v (nf*ld, in place) by dt_ms with src (nf*ld uA, may be NULL) frozen.
  * CABLE_EXPLICIT refuses dt > dt_expl; CABLE_RKL2 always super-steps; CABLE_AUTO picks
- * explicit when dt <= dt_expl; CABLE_IMPLICIT / CABLE_CN take any dt (one linear solve,
+ * explicit when dt <= dt_expl; CABLE_IMPLICIT / CABLE_CN / CABLE_TRBDF2 take any dt (linear solves,
  * factorised afresh from the current invc each call, so rescaling c->invc between steps,
  * as the time loop does for voltage-dependent capacitance, needs no notification).
  * NS_ERR_NUMERIC also when a non-finite value appears. */
@@ -128,7 +134,8 @@ int cable_step(Cable *c, double *v, const double *src, double dt_ms, CableMethod
  * area at the step's gates, NULL = plain cable_step), theta-weighted like the diffusion.
  * CABLE_IMPLICIT: backward Euler in both (first order, L-stable); CABLE_CN: the trapezoidal
  * rule in both, second order when the gates are staggered half a step from V (Hines 1984,
- * NEURON's secondorder: the driver's RL gates advanced at V^n are the midpoint gates).
+ * NEURON's secondorder: the driver's RL gates advanced at V^n are the midpoint gates);
+ * CABLE_TRBDF2: both stages with the same linearisation about V^n, second order likewise.
  * Other methods: NS_ERR_INPUT (an explicit step has no place for the implicit term). */
 int cable_step_lin(Cable *c, double *v, const double *src, const double *gmem, double dt_ms,
                    CableMethod m, CableStepInfo *info, NsError *err);
@@ -209,6 +216,13 @@ ptrdiff_t cable_theta_ws_len(const CableOp *op);
  * cable_kernel_theta, bit for bit. */
 ptrdiff_t cable_kernel_theta_lin(const CableOp *op, const double *src, const double *gmem,
                                  double dt, double theta, double *v, double *ws);
+/* TR-BDF2 second stage as a backward-Euler solve of length gamma dt / 2 from vg (the stage-1
+ * potential at t + gamma dt): out = src + ((1 - gamma) C / (gamma dt) - gmem) (vg - v0), the
+ * BDF2 history and the linearisation about v0 folded into the source (derivation in the
+ * kernel file). src, gmem may be NULL (zero). */
+void cable_kernel_trbdf2_src(const CableOp *op, const double *src, const double *gmem,
+                             double gamma, double dt, const double *v0, const double *vg,
+                             double *out);
 /* my0 = M(y0), y1 = y0 + mut1_dt my0: RKL2 stage 1. */
 ptrdiff_t cable_kernel_rkl2_first(const CableOp *op, const double *src, double mut1_dt,
                                   const double *y0, double *my0, double *y1);
