@@ -284,3 +284,70 @@ int mech_hex8_gershgorin(const MechHexArgs *a, double *diag) {
   }
   return NS_OK;
 }
+
+/* Assembled tangent: the one-point element stiffness of mech_hex8_gershgorin (same terms, signed)
+ * summed into a 27-point nodal stencil of 3x3 blocks, K[n*243 + o*9 + 3a + b] = K(n a, m b) with
+ * m = n + (dx, dy, dz), o = (dx+1) + 3(dy+1) + 9(dz+1). Layers of one parity touch disjoint node
+ * planes, so each phase is race-free and the sum order is fixed. */
+int mech_hex8_stencil(const MechHexArgs *a, double *K) {
+  const int nx = a->nx, ny = a->ny, nz = a->nz;
+  const ptrdiff_t ns = a->ns, cs = a->cs;
+  memset(K, 0, sizeof(double) * MECH_STENCIL * (nx + 1) * (ny + 1) * (nz + 1));
+  int bad = 0;
+  for (int phase = 0; phase < 2; phase++) {
+#pragma omp parallel for default(none) schedule(static) shared(a, K) reduction(| : bad) \
+    firstprivate(nx, ny, nz, ns, cs, phase) if ((ptrdiff_t)nx * ny * nz >= 4096)
+    for (int k = phase; k < nz; k += 2)
+      for (int j = 0; j < ny; j++)
+        for (int i = 0; i < nx; i++) {
+          const ptrdiff_t e = grid_cell_index(nx, ny, i, j, k);
+          const MechMatK *m = a->region ? &a->mat[a->region[e]] : a->mat;
+          const double hx = a->hx[i], hy = a->hy[j], hz = a->hz[k], V0 = hx * hy * hz;
+          ptrdiff_t node[8];
+          double sg[8][3], g0[8][3], F[9], Fi[9], J, gb[8][3];
+          cell_nodes(nx, ny, i, j, k, node, sg);
+          for (int l = 0; l < 8; l++) {
+            g0[l][0] = sg[l][0] / (4 * hx);
+            g0[l][1] = sg[l][1] / (4 * hy);
+            g0[l][2] = sg[l][2] / (4 * hz);
+          }
+          grad_F(a->u, ns, node, g0, F);
+          inv3(F, Fi, &J);
+          if (!(J > 0)) bad = 1, J = 1e-3, memcpy(Fi, (double[9]){1, 0, 0, 0, 1, 0, 0, 0, 1}, sizeof Fi);
+          for (int l = 0; l < 8; l++)
+            for (int p = 0; p < 3; p++)
+              gb[l][p] = Fi[p] * g0[l][0] + Fi[3 + p] * g0[l][1] + Fi[6 + p] * g0[l][2];
+          const double *sn = a->sig_n + e;
+          double S[9] = {sn[0], sn[5 * cs], sn[4 * cs], sn[5 * cs], sn[cs], sn[3 * cs],
+                         sn[4 * cs], sn[3 * cs], sn[2 * cs]};
+          double V = J * V0, lam = a->lam_cell ? a->lam_cell[e] : m->lam;
+          double mu = a->mu_cell ? a->mu_cell[e] : m->mu;
+          double bb = 0;
+          for (int l = 0; l < 8; l++) bb += V0 * V0 * (g0[l][0] * g0[l][0] + g0[l][1] * g0[l][1] + g0[l][2] * g0[l][2]);
+          double khg = a->hg_kappa * (lam + 2 * mu) * bb / (3 * V0);
+          for (int I = 0; I < 8; I++) {
+            double *row = K + node[I] * MECH_STENCIL;
+            for (int Jn = 0; Jn < 8; Jn++) {
+              const int o = (int)(sg[Jn][0] - sg[I][0]) / 2 + 1 + 3 * ((int)(sg[Jn][1] - sg[I][1]) / 2 + 1) +
+                            9 * ((int)(sg[Jn][2] - sg[I][2]) / 2 + 1);
+              double gg = 0, gsg = 0;
+              for (int p = 0; p < 3; p++) {
+                gg += gb[I][p] * gb[Jn][p];
+                for (int q = 0; q < 3; q++) gsg += gb[I][p] * S[3 * p + q] * gb[Jn][q];
+              }
+              const double hh = sg[I][1] * sg[I][2] * sg[Jn][1] * sg[Jn][2] + sg[I][0] * sg[I][2] * sg[Jn][0] * sg[Jn][2] +
+                                sg[I][0] * sg[I][1] * sg[Jn][0] * sg[Jn][1] +
+                                sg[I][0] * sg[I][1] * sg[I][2] * sg[Jn][0] * sg[Jn][1] * sg[Jn][2];
+              double *blk = row + 9 * o;
+              for (int ax = 0; ax < 3; ax++)
+                for (int b = 0; b < 3; b++) {
+                  double Kv = V * (lam * gb[I][ax] * gb[Jn][b] + mu * gb[I][b] * gb[Jn][ax]);
+                  if (b == ax) Kv += V * (mu * gg + gsg) + khg * hh / 8.0;
+                  blk[3 * ax + b] += Kv;
+                }
+            }
+          }
+        }
+  }
+  return bad ? NS_ERR_NUMERIC : NS_OK;
+}

@@ -161,6 +161,11 @@ int mech_hex8_forces_ref(const MechHexArgs *a, MechHexSums *out);
  * current one-point element stiffness (material with elastic moduli, geometric with sig_n,
  * hourglass). Uses u, sig_n, region, mat, hg_kappa. */
 int mech_hex8_gershgorin(const MechHexArgs *a, double *diag);
+/* Assembled one-point tangent (the same element stiffness, signed) as a 27-point stencil of 3x3
+ * blocks per node: K[n*MECH_STENCIL + o*9 + 3a + b] couples (n, a) with (n + offset o, b),
+ * o = (dx+1) + 3(dy+1) + 9(dz+1). NS_ERR_NUMERIC if a cell is inverted. */
+#define MECH_STENCIL 243
+int mech_hex8_stencil(const MechHexArgs *a, double *K);
 
 /* ---- node update sweep (kernels/mech_relax.c) ------------------------------------------ */
 #define MECH_RSUM 5
@@ -196,6 +201,19 @@ void mech_mg_restrict_axis(ptrdiff_t nouter, int nf, int nc, ptrdiff_t ninner, c
                            double *out);
 void mech_mg_inject(int cnx1, int cny1, int cnz1, int fnx1, int fny1, const int *fx,
                     const int *fy, const int *fz, const double *in, double *out);
+/* Stencils (MECH_STENCIL per node, node counts n1[3], x fastest): Galerkin coarsening of one
+ * axis d, Kout = P_d^T Kin P_d, with the 1-D prolongation tables of that axis (nc coarse nodes);
+ * y = K x (components at stride ns); zeroing the rows and columns of constrained components;
+ * the inverse 3x3 diagonal blocks (identity-decoupled constrained components, zeroed). */
+void mech_mg_galerkin_axis(int d, const int n1[3], int nc, const int *pl, const double *pw,
+                           const int *rlo, const int *rhi, const double *Kin, double *Kout);
+void mech_mg_stencil_apply(const int n1[3], ptrdiff_t ns, const double *K, const double *x,
+                           double *y);
+void mech_mg_stencil_mask(const int n1[3], const uint8_t *mask, double *K);
+void mech_mg_block_dinv(ptrdiff_t n, const double *K, const uint8_t *mask, double *dinv);
+/* Chebyshev / damped block-Jacobi step: v = alpha v + beta Dinv r, u += v (free components). */
+void mech_mg_cheb_update(ptrdiff_t n, ptrdiff_t ns, const double *dinv, const uint8_t *mask,
+                         const double *r, double *v, double *u, double alpha, double beta);
 
 /* ---- module (src/mech.c, src/mech_out.c) ----------------------------------------------- */
 typedef struct {
