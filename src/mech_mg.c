@@ -27,7 +27,7 @@
  * J. Comput. Phys. 188:593), D the 3x3 nodal diagonal blocks of K, lmax from 15 power iterations
  * per level (x 1.1). On the fine grid each step is one force evaluation.
  *
- * STATUS (measured, pressure 192 kPa from rest, tol 1e-5, 1 thread, tools in perf/FAS.md):
+ * STATUS (measured, pressure 192 kPa from rest, tol 1e-5, 1 thread; perf/FAS.md, test_mech_mg):
  * cycles per solve are grid independent; the solve is ~10x faster than plain relaxation at
  * 16x16x64 but still 2-4x slower than the default nonlinear CG (mech_cg.c), so CG stays the
  * default:
@@ -35,7 +35,7 @@
  *               4x4x16        15              256        0.04 s      96 / 0.01 s
  *               8x8x32        16              273        0.20 s     125 / 0.07 s
  *               16x16x64      15              256        1.0 s      159 / 0.24 s
- *   nu = 0.3: 17, 17, 17 V-cycles. Before (rediscretised-on-parent coarse operators, scalar
+ *   nu = 0.3: 17, 18, 18 V-cycles (290, 307, 307 evaluations; CG 77, 79, 90). Before (rediscretised-on-parent coarse operators, scalar
  *   Gershgorin masses, fixed lmax 0.55, V-cycle): 36, 76, 157 V-cycles at nu = 0.49 and
  *   divergence (fallback to relaxation) at nu = 0.3, where lmax(D^-1 K) exceeds 0.55.
  * Why it degraded: the two-grid method (exact coarse solve) was already grid independent
