@@ -171,8 +171,9 @@ static const NsKey KEYS[] = {
      "force|displacement", "", "how a stretch is removed at off_ms: release the end (plastic "
      "strain stays) or drive it back to zero"},
     {"mechanics", "solver", NS_KEY_ENUM, OFF(mechanics.solver), "cg", 0, 0, "relax|fas|cg", "",
-     "quasistatic solver: damped dynamic relaxation, FAS multigrid (experimental), or nonlinear "
-     "conjugate gradients preconditioned by the Gershgorin masses"},
+     "quasistatic solver: damped dynamic relaxation, FAS multigrid (grid-independent V-cycles, "
+     "Galerkin coarse levels; slower than cg here: perf/FAS.md), or nonlinear conjugate "
+     "gradients preconditioned by the Gershgorin masses"},
     {"mechanics", "elastic_increment", NS_KEY_DOUBLE, OFF(mechanics.elastic_increment), "1",
      1e-6, 1, NULL, "load", "largest load-factor step while no cell yields (path-independent)"},
     {"mechanics", "elastic_strain", NS_KEY_DOUBLE, OFF(mechanics.elastic_strain), "0.02", 1e-6,
