@@ -13,6 +13,8 @@
  *   implicit (BE/CN) step: forward read v, g_face, 1/C, src, write e, y; back read e, y, v,
  *               write v                                           = 80 B (grounded; the
  *               ephaptic block solve is compute-bound, ~3 nf^3 flops per node row)
+ * The CSV rows carry these bytes (bytes_per_item; flops_per_item is not counted) and the bound
+ * (bandwidth; flops for the ephaptic implicit rows) for tools/perf_collect.py.
  * Whole-step rows (cable_step, the time loop's call) on the default scene's cable: 4 fibres
  * x 80 slices of 0.25 um, radius 0.35 um, dt = 10 us: RKL2 needs ~252 stages (306 ephaptic),
  * reported per node-stage; the implicit steps per node-step. Before the serial path skipped
@@ -186,8 +188,8 @@ static void bench_case(const Case *cs, int threads, double bw) {
   qsort(t, REPS, sizeof *t, cmp);
   const double per = t[REPS / 2] / ((double)steps * items * per_call);
   const double bytes = cs->stage == K_FE ? 40.0 : cs->stage <= K_RKL2 ? 64.0 : 80.0;
-  printf("%s,%d,%.4e,%.4f,%.3f,%d\n", cs->name, threads, 1.0 / per, per * 1e9,
-         bytes / per / bw, verified);
+  printf("%s,%d,%.4e,%.4f,%.3f,%d,%.0f,,%s\n", cs->name, threads, 1.0 / per, per * 1e9,
+         bytes / per / bw, verified, bytes, cs->eph && cs->stage >= K_BE ? "flops" : "bandwidth");
   fflush(stdout);
   ns_free(v); ns_free(src); ns_free(y1); ns_free(y0); ns_free(my0); ns_free(chk);
   cable_destroy(&c);
@@ -212,8 +214,10 @@ int main(int argc, char **argv) {
   printf("# STREAM triad (24 B/element, 3 x 160 MB): %.2f GB/s on 1 thread, %.2f GB/s on 2\n",
          bw[1] * 1e-9, bw[2] * 1e-9);
   printf("# bytes per node-step assumed: FE 40, RKL2 stage 64 (see the file header)\n");
-  printf("kernel,threads,items_per_s,ns_per_item,roofline_fraction,verified\n");
-  for (int th = 1; th <= 2; th++) printf("stream_triad,%d,%.4e,%.4f,1.000,1\n", th, bw[th] / 24.0, 24e9 / bw[th]);
+  printf("kernel,threads,items_per_s,ns_per_item,roofline_fraction,verified,bytes_per_item,"
+         "flops_per_item,bound\n");
+  for (int th = 1; th <= 2; th++)
+    printf("stream_triad,%d,%.4e,%.4f,1.000,1,24,,bandwidth\n", th, bw[th] / 24.0, 24e9 / bw[th]);
   for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++)
     for (int th = 1; th <= 2; th++)
       if (!only || strstr(cases[i].name, only)) {

@@ -9,7 +9,9 @@
  * quasi-static solver, 2 threads, median of 3 (machine shared): items_per_s = solve sequences
  * per second, ns_per_item = ns per sequence, roofline_fraction = evaluations per sequence
  * (the column's other meaning does not apply), verified = converged and bit-identical repeats.
- * CSV: kernel,threads,items_per_s,ns_per_item,roofline_fraction,verified */
+ * CSV: kernel,threads,items_per_s,ns_per_item,roofline_fraction,verified,bytes_per_item,
+ * flops_per_item,bound (the bound that applies on this machine's balance; roofline_fraction
+ * stays the bandwidth fraction against the triad measured just before). */
 #include <math.h>
 #include <omp.h>
 #include <stdio.h>
@@ -54,6 +56,17 @@ static double triad(int threads) {
  * r read+write (48); update reads minv (8), mask (1), r (24), rprev rw (48), v rw (48), u rw (48). */
 static const double BYTES_SWEEP = 24 + 24 + 48 + 8 + 48 + 8 + 1 + 24 + 48 + 48 + 48;
 static const double BYTES_KERNEL = 24 + 24 + 48 + 8 + 48;
+/* Flops per element-step, hand count of kernels/mech_hex8.c (Jaumann, no viscosity, no energy
+ * terms, as benchmarked; add/sub/mul 1, an FMA-able a*b+c 2, a division 1, sqrt 1; approximate,
+ * +-10 %): loop 1, F, F_n, hourglass amplitudes: 2 x 24-add Hadamards + 6 scalings per component
+ * = 183; Hughes-Winget trial stress (dF, F_mid, cofactor, G = dF F_mid^-1, d, the Cayley
+ * rotation R, R S R^T, C : d) = 260 (+6 for the eigenstrain increment); loop 3 (cofactor, P =
+ * sigma cof F, hourglass stiffness and forces, the transpose butterflies) = 220; scatter 48:
+ * elastic kernel ~720. The radial return (kernels/mech_material.c: J2, sqrt, hardening, the
+ * scaling) adds ~60 on the plastic path. The node update (kernels/mech_relax.c) ~25 per
+ * component = 75. The sweep is bandwidth-bound (329 B / triad > flops / peak on this machine);
+ * the kernel alone is flop-bound (152 B is less than its ~720 flops at ~3 flop/B balance). */
+static const double FLOPS_KERNEL_ELASTIC = 720, FLOPS_RETURN = 60, FLOPS_UPDATE = 75;
 
 /* One production solve sequence (load on at 2 ms, off at 67 ms). */
 static int production_once(int load, double *t, long *evals, double *uz) {
@@ -87,7 +100,7 @@ static void production_rows(void) {
     qsort(t, 3, sizeof *t, cmp);
     printf("# production %s: %.2f %.2f %.2f s, %ld evaluations\n", load ? "192 kPa" : "5 % stretch",
            t[0], t[1], t[2], ev[0]);
-    printf("%s,2,%.4g,%.4g,%ld,%d\n", load ? "mech_solve_prod_192kPa" : "mech_solve_prod_stretch5",
+    printf("%s,2,%.4g,%.4g,%ld,%d,,,\n", load ? "mech_solve_prod_192kPa" : "mech_solve_prod_stretch5",
            1.0 / t[1], 1e9 * t[1], ev[0], ok);
   }
 }
@@ -98,7 +111,8 @@ int main(int argc, char **argv) {
   Grid g;
   grid_create_uniform(&g, nx, 10e-6, ny, 10e-6, nz, 20e-6);
   printf("# bench_mech: grid %dx%dx%d = %td cells\n", nx, ny, nz, g.ncell);
-  printf("kernel,threads,items_per_s,ns_per_item,roofline_fraction,verified\n");
+  printf("kernel,threads,items_per_s,ns_per_item,roofline_fraction,verified,bytes_per_item,"
+         "flops_per_item,bound\n");
   for (int plastic = 0; plastic < 2; plastic++) {
     MechParams p;
     mech_params_default(&p);
@@ -157,8 +171,11 @@ int main(int argc, char **argv) {
       double ik = st.ncell / tk[REPS / 2], is = st.ncell / ts[REPS / 2];
       const char *nm = plastic ? "mech_sweep_plastic" : "mech_sweep_elastic";
       const char *nk = plastic ? "mech_hex8_plastic" : "mech_hex8_elastic";
-      printf("%s,%d,%.4g,%.4g,%.3f,%d\n", nm, th, is, 1e9 / is, is * BYTES_SWEEP / bw, verified);
-      printf("%s,%d,%.4g,%.4g,%.3f,%d\n", nk, th, ik, 1e9 / ik, ik * BYTES_KERNEL / bw, verified);
+      const double fk = FLOPS_KERNEL_ELASTIC + (plastic ? FLOPS_RETURN : 0);
+      printf("%s,%d,%.4g,%.4g,%.3f,%d,%.0f,%.0f,bandwidth\n", nm, th, is, 1e9 / is,
+             is * BYTES_SWEEP / bw, verified, BYTES_SWEEP, fk + FLOPS_UPDATE);
+      printf("%s,%d,%.4g,%.4g,%.3f,%d,%.0f,%.0f,flops\n", nk, th, ik, 1e9 / ik,
+             ik * BYTES_KERNEL / bw, verified, BYTES_KERNEL, fk);
       printf("# triad %d thread(s): %.2f GB/s\n", th, bw / 1e9);
     }
     ns_free(rref), ns_free(r2);

@@ -8,7 +8,10 @@ modules, ...) are not written to the CSV but feed the report.
 usage: perf_collect.py LOGDIR results.csv RESULTS.md [--machine perf/machine.txt]
 
 RESULTS.md sections: machine (perf/machine.txt), kernels, whole scenes (rows named scene_*),
-and the figures against the goals of issue 6 item 5."""
+the default coupled scene against the sum of its kernels' roofline times, and the figures
+against the goals of issue 6 item 5. When several logs hold the same kernel and thread count
+(a partial re-run of one bench next to older logs), the most recently written log's row is
+used."""
 import csv
 import datetime
 import os
@@ -136,7 +139,138 @@ def scene_section(f, rows):
           body)
 
 
-def goals_section(f, rows):
+# Bytes and flops per item for logs written before the benches printed them (bytes_per_item,
+# flops_per_item columns): the figures their sources state (perf/bench_mech.c BYTES_SWEEP and
+# FLOPS_*, perf/bench_cable.c's header). A row's own columns take precedence.
+STATED = {"mech_sweep_elastic": (329, 795), "mech_sweep_plastic": (329, 855),
+          "mech_hex8_elastic": (152, 720), "mech_hex8_plastic": (152, 780),
+          "cable_implicit_4x80": (80, None), "cable_cn_4x80": (80, None)}
+# The coupling has no bench; counted from kernels/couple.c and src/sim.c advance(): every step
+# gathers each patch's potential (fibre and slice index 4 + 4 B, v 8 B, write v_patch 8 B) and
+# compares it with the piezo reference (v_patch, vref 16 B): 40 B and ~2 flops per
+# patch-step; a piezo re-solve zeroes the cut cells' eigenstrain (4 + 48 B), accumulates
+# it (cell, nx, ny, area, weight, V, Vrest, cell volume 60 B, 3 components read + written 48 B)
+# and copies vref (16 B): 176 B and ~20 flops per patch and re-solve.
+COUPLING_CHECK = (40, 2)
+COUPLING_PIEZO = (176, 20)
+# The default scene's kernels (scenes/default.ini: unmyelinated, AC = 0, Rush-Larsen fast
+# kernel; backward-Euler cable on 4 x 80 nodes; load type none, so every solve is a piezo
+# re-solve, elastic about the state (coupling.piezo_plastic = false): no plastic evaluation).
+DEFAULT_SCENE = "scene_default_coupled"
+DEFAULT_KERNELS = {"mechanics": "mech_sweep_elastic", "membrane": "rl_fast_hh",
+                   "cable": "cable_implicit_4x80"}
+
+
+def per_item(rows, m, kernel, threads, stated=None):
+    """Roofline seconds per item of a kernel at a thread count: max(bytes / triad best,
+    flops / peak best) from perf/machine.txt; returns (seconds, bytes, flops, bound) or None."""
+    r = find(rows, kernel, threads)
+    b, fl = num(r.get("bytes_per_item")) if r else None, num(r.get("flops_per_item")) if r else None
+    sb, sf = stated or STATED.get(kernel, (None, None))
+    b, fl = b if b is not None else sb, fl if fl is not None else sf
+    bw, pk = num(m.get(f"triad_GBs_{threads}t")), num(m.get(f"peak_gflops_{threads}t"))
+    if b is None or not bw:
+        return None
+    tb, tf = b / (bw * 1e9), (fl / (pk * 1e9) if fl and pk else 0.0)
+    return (max(tb, tf), b, fl, "bandwidth" if tb >= tf else "flops")
+
+
+def default_scene_rooflines(rows, m):
+    """Per thread count with a default-scene row that has the item counts: the modules'
+    items, roofline and measured seconds. Returns {threads: dict}."""
+    out = {}
+    for r in rows:
+        if r.get("kernel") != DEFAULT_SCENE or not num(r.get("force_evals")):
+            continue
+        th = int(r["threads"])
+        mods = {k: num(v) or 0.0 for k, v in (kv.split("=", 1) for kv in
+                                               (r.get("modules") or "").split(";") if "=" in kv)}
+        steps, patches = num(r.get("steps")), num(r.get("patches"))
+        items = {"mechanics": num(r.get("force_evals")) * num(r.get("cells")),
+                 "membrane": num(r.get("patch_steps")), "cable": num(r.get("cable_updates")),
+                 "coupling check": steps * patches,
+                 "coupling piezo": num(r.get("piezo_solves")) * patches}
+        lines, ok = [], True
+        for mod, n in items.items():
+            if mod.startswith("coupling"):
+                k = "(no bench: counted, see tools/perf_collect.py)"
+                pi = per_item(rows, m, None, th, COUPLING_CHECK if mod.endswith("check")
+                              else COUPLING_PIEZO)
+            else:
+                k = DEFAULT_KERNELS[mod]
+                pi = per_item(rows, m, k, th)
+            ok &= pi is not None and n is not None
+            lines.append((mod, k, n, pi))
+        if not ok:
+            continue
+        wall, cpu = num(r.get("wall_s")), num(r.get("cpu_s"))
+        out[th] = {"lines": lines, "mods": mods, "wall": wall, "cpu": cpu,
+                   "roof": sum(n * pi[0] for _, _, n, pi in lines),
+                   "kernel_s": sum(mods.get(k, 0.0) for k in ("mechanics", "membrane", "cable",
+                                                               "coupling")),
+                   "mod_sum": sum(mods.values())}
+    return out
+
+
+def default_scene_section(f, rows, m):
+    f.write("## Default coupled scene against its kernels' rooflines (issue 6 item 5)\n\n")
+    rl = default_scene_rooflines(rows, m)
+    if not rl:
+        f.write(NOT_MEASURED + " (needs a scene_default_coupled row with the item counts from "
+                "perf/bench_scenes.sh, and perf/machine.txt).\n\n")
+        return
+    f.write("Items each kernel processed in the median run of scenes/default.ini (its describe "
+            "lines and run line: force evaluations x cells, patch-steps, cable node-steps, "
+            "patch checks per step and patch updates per piezo re-solve), times the kernel's "
+            "roofline time per item: max(bytes / STREAM triad best, flops / FMA peak best) at "
+            "the same thread count, perf/machine.txt; bytes and flops as the bench states them "
+            "(the coupling's are counted in tools/perf_collect.py). Mechanics is charged as one "
+            "bench_mech sweep (force kernel + one node-update pass) per force evaluation: every "
+            "evaluation here is elastic (no load; the piezo re-solves are elastic about the "
+            "state); the CG solver's own vector passes (preconditioner, coarse restriction and "
+            "prolongation, dot products, updates) move more than one update pass, so this "
+            "bound is optimistic for CG. The membrane kernel also writes G (linearised current "
+            "coupling): +8 B per patch-step not counted. Other modules (setup, probes, output, "
+            "geometry, untimed) have no kernel roofline: measured only. bench ns/item: what "
+            "the kernel's own bench measured; scene ns/item: the module's time in the scene "
+            "over its items.\n\n")
+    body = []
+    for th, d in sorted(rl.items()):
+        roofs = {mod: n * pi[0] for mod, _, n, pi in d["lines"]}
+        for mod, k, n, pi in d["lines"]:
+            bf = f"{pi[1]:.0f} B" + (f", {pi[2]:.0f} flop" if pi[2] else "")
+            if mod == "coupling piezo":  # the coupling timer covers both passes: ratio above
+                meas, ratio = "(in the row above)", ""
+            else:
+                ms = d["mods"].get(mod.split()[0])
+                rf = roofs[mod] + (roofs["coupling piezo"] if mod == "coupling check" else 0.0)
+                meas = f"{ms:.3g}" if ms is not None else NOT_MEASURED
+                ratio = f"{ms / rf:.1f}x" if ms else ""
+                if mod == "coupling check" and ms:
+                    ratio += " (check + piezo)"
+            br = find(rows, k, th)
+            ms_item = d["mods"].get(mod) if mod in DEFAULT_KERNELS else None
+            body.append([th, mod, k, f"{n:.4g}", bf, pi[3], f"{pi[0] * 1e9:.3g}",
+                         br.get("ns_per_item", "") if br else "",
+                         f"{ms_item / n * 1e9:.3g}" if ms_item else "",
+                         f"{roofs[mod]:.3g}", meas, ratio])
+        rest = d["wall"] - d["kernel_s"]
+        body.append([th, "sum of the kernels", "", "", "", "", "", "", "", f"{d['roof']:.3g}",
+                     f"{d['kernel_s']:.3g}", f"{d['kernel_s'] / d['roof']:.1f}x"])
+        body.append([th, "other modules", ", ".join(f"{k} {v:.2f}" for k, v in d["mods"].items()
+                                                    if k not in ("mechanics", "membrane", "cable",
+                                                                 "coupling") and v >= 0.005)
+                     + f", untimed {max(d['wall'] - d['mod_sum'], 0):.2f}", "", "", "", "", "",
+                     "", "", f"{rest:.3g}", ""])
+        body.append([th, "whole run (wall)", f"CPU {d['cpu']:.3g} s (user + sys)" if d["cpu"]
+                     else "", "", "", "", "", "", "", f"{d['roof']:.3g}", f"{d['wall']:.3g}",
+                     f"{d['wall'] / d['roof']:.1f}x"])
+    table(f, ["threads", "module", "kernel (bench row)", "items", "per item", "bound",
+              "roofline ns/item", "bench ns/item", "scene ns/item", "roofline s", "measured s",
+              "measured / roofline"], body)
+
+
+def goals_section(f, rows, m=None):
     f.write("## Figures against the goals (issue 6 item 5)\n\n")
     body = []
 
@@ -178,8 +312,24 @@ def goals_section(f, rows):
                      f"{s:.2f}x" if s else NOT_MEASURED,
                      ("met" if s >= 1.8 else "not met") if s else NOT_MEASURED,
                      "2 threads / 1 thread, mech_sweep rows" if s else ""])
-    body.append(["default coupled scene", "within 2x of its kernels' roofline times",
-                 NOT_MEASURED, NOT_MEASURED, "needs the mechanics in the scene"])
+    rl = default_scene_rooflines(rows, m or {})
+    if rl:
+        th = 1 if 1 in rl else min(rl)
+        d = rl[th]
+        ratio = d["wall"] / d["roof"]
+        top = max(d["lines"], key=lambda x: x[2] * x[3][0])
+        body.append([f"default coupled scene, {th} thread{'s' if th > 1 else ''}",
+                     "within 2x of its kernels' roofline times",
+                     f"wall {d['wall']:.1f} s = {ratio:.1f}x the kernels' {d['roof']:.2f} s "
+                     f"(module timers of the kernels {d['kernel_s']:.1f} s = "
+                     f"{d['kernel_s'] / d['roof']:.1f}x)",
+                     "met" if ratio <= 2 else "not met",
+                     f"sum of rooflines; {top[0]} dominates ({top[3][3]}: {top[2]:.3g} items x "
+                     f"{top[3][1]:.0f} B at the triad = {top[2] * top[3][0]:.2f} s)"])
+    else:
+        body.append(["default coupled scene", "within 2x of its kernels' roofline times",
+                     NOT_MEASURED, NOT_MEASURED, "needs the item counts of a default-scene run "
+                     "(perf/bench_scenes.sh) and perf/machine.txt"])
     f.write("Rates are medians of the latest `make bench` on a shared 2-core machine; the bound "
             "is the roofline limit that applies (bandwidth or flops).\n\n")
     table(f, ["goal", "target", "measured", "status", "bound"], body)
@@ -193,11 +343,23 @@ def main():
         machine = args[i + 1]
         del args[i:i + 2]
     logs, csv_out, md_out = args[:3]
-    rows = []
-    for name in sorted(os.listdir(logs)):
+    # A kernel and thread count measured by several logs (a partial re-run next to a full
+    # make bench's logs) keeps the row of the most recently written log.
+    rows, newest = [], {}
+    names = sorted(os.listdir(logs))
+    mtime = {n: os.path.getmtime(os.path.join(logs, n)) for n in names}
+    for name in names:
         for r in rows_of(os.path.join(logs, name)):
-            r["source"] = name.replace(".log", "")
+            r["source"], r["_log"] = name.replace(".log", ""), name
+            key = (r.get("kernel"), r.get("threads"))
+            if key not in newest or mtime[name] >= mtime[newest[key]]:
+                newest[key] = name
             rows.append(r)
+    dropped = [r for r in rows if newest[(r.get("kernel"), r.get("threads"))] != r["_log"]]
+    for r in dropped:
+        print(f"{r['kernel']} {r['threads']} thread(s): the row of {r['source']} is replaced by "
+              f"the later {newest[(r['kernel'], r['threads'])]}")
+    rows = [r for r in rows if not any(r is x for x in dropped)]
     with open(csv_out + ".tmp", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(COLUMNS + ["source"])
@@ -213,7 +375,8 @@ def main():
         machine_section(f, m)
         kernel_section(f, rows)
         scene_section(f, rows)
-        goals_section(f, rows)
+        default_scene_section(f, rows, m)
+        goals_section(f, rows, m)
     os.replace(md_out + ".tmp", md_out)
     print(f"wrote {csv_out} and {md_out} ({len(rows)} rows)")
 
