@@ -17,7 +17,7 @@ void mech_params_default(MechParams *p) {
   p->load.release = MECH_RELEASE_FORCE;
   p->hourglass_coef = 0.05;
   p->qs_max_increment = 0.02;
-  p->qs_tol_force = 1e-5;
+  p->qs_tol_force = 1e-5;  /* scenes: 1e-4 (src/scene_keys.c); the unit tests keep 1e-5 */
   p->qs_tol_energy = 1e-10;
   p->qs_max_iter = 200000;
   p->qs_mass_safety = 1.1;

@@ -182,7 +182,7 @@ static const NsKey KEYS[] = {
      "Flanagan-Belytschko stiffness hourglass coefficient"},
     {"mechanics", "max_increment", NS_KEY_DOUBLE, OFF(mechanics.max_increment), "0.02", 1e-6, 1,
      NULL, "load", "largest load-factor change per quasistatic increment"},
-    {"mechanics", "tol_force", NS_KEY_DOUBLE, OFF(mechanics.tol_force), "1e-5", 1e-14, 1, NULL,
+    {"mechanics", "tol_force", NS_KEY_DOUBLE, OFF(mechanics.tol_force), "1e-4", 1e-14, 1, NULL,
      "", "converged when |residual| <= tol |reaction or applied force|"},
     {"mechanics", "tol_energy", NS_KEY_DOUBLE, OFF(mechanics.tol_energy), "1e-10", 1e-20, 1,
      NULL, "", "and kinetic <= tol x internal energy"},
