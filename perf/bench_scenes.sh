@@ -8,7 +8,7 @@
 #   items_per_s = simulated ms per wall second, ns_per_item = wall ns per membrane time step;
 #   verified = every run exited 0 and the runs at one thread count wrote the same per-fibre
 #   summary (`nervesim report`: the runs are deterministic at a fixed thread count).
-# Extra columns: cpu_s (user + sys of the median run) and the items its log reports (patches,
+# Extra columns: cpu_s (user + sys of the median run, by /usr/bin/time when present) and the items its log reports (patches,
 # cable nodes and node updates, mechanics cells, increments, piezo re-solves, force
 # evaluations) for the default scene's roofline in tools/perf_collect.py.
 # Env: BUILD (build), NS_SCENE_RUNS (3), NS_SCENE_THREADS ("1 2"), NS_SCENE_ONLY (name filter).
@@ -39,9 +39,9 @@ for entry in "${SCENES[@]}"; do
     for r in $(seq 1 "$RUNS"); do
       out="$tmp/$name.$th.$r"
       t0=$(now)
+      tcmd=(); [ -x /usr/bin/time ] && tcmd=(/usr/bin/time -f '%U %S' -o "$out.cpu")
       # shellcheck disable=SC2086  # $extra is a word list
-      /usr/bin/time -f '%U %S' -o "$out.cpu" \
-        "$BIN" run "$scene" $extra --threads "$th" --profile --force -o "$out.h5" >"$out.log" 2>"$out.err"
+      "${tcmd[@]}" "$BIN" run "$scene" $extra --threads "$th" --profile --force -o "$out.h5" >"$out.log" 2>"$out.err"
       rc=$?
       t1=$(now)
       [ $rc -eq 0 ] || { ok=no; echo "  $name $th thread(s) run $r: exit $rc"; tail -3 "$out.err"; }
@@ -59,7 +59,7 @@ for entry in "${SCENES[@]}"; do
     t_end=$(awk '/^t_end_ms *=/ { print $3; exit }' "$log")
     read -r steps psteps cupd < <(awk '/cost:/ { gsub(",", ""); print $2, $4, $6; exit }' "$log")
     rss=$(awk '/^max RSS/ { print $3 }' "$log")
-    cpu=$(awk 'NF == 2 { printf "%.3f", $1 + $2 }' "$tmp/$name.$th.$mr.cpu")
+    cpu=$(awk 'NF == 2 { printf "%.3f", $1 + $2 }' "$tmp/$name.$th.$mr.cpu" 2>/dev/null)
     # items for the roofline of the whole scene (tools/perf_collect.py): patches, cable nodes
     # (fibres x nodes), cells, and the run line's increments, piezo re-solves, force evaluations
     read -r patches cnodes < <(awk '/^electrical:/ { print $2, $5 * $8; exit }' "$log")
@@ -74,7 +74,8 @@ for entry in "${SCENES[@]}"; do
     grep -E '^(cv_m_s|spikes|fired)' "$tmp/$name.$th.$mr.report" | sed 's/^/   /'
     csv+=("$(awk -v n="$name" -v th="$th" -v w="$wall" -v te="${t_end:-0}" -v st="${steps:-0}" \
       -v ps="${psteps:-0}" -v rss="${rss:-}" -v ok="$ok" -v m="$mods" -v cpu="${cpu:-}" \
-      -v np="${patches:-}" -v cn="${cnodes:-}" -v cu="${cupd:-}" -v nc="${cells:-}" -v inc="${incs:-}" \
+      -v np="${patches:-}" -v cn="${cnodes:-}" -v cu="${cupd:-}" -v nc="${cells:-}" \
+      -v inc="${incs:-}" \
       -v pz="${piezo:-}" -v ev="${evals:-}" 'BEGIN {
         nsps = st > 0 ? w * 1e9 / st : 0
         printf "%s,%d,%.4e,%.1f,,%s,%.3f,%s,%d,%.4g,%s,%s,%s,%s,%s,%s,%s,%s,%s", n, th, te / w, nsps,
