@@ -126,12 +126,14 @@ bench: depcheck $(BIN) $(BENCH_BIN)
 	@BUILD=$(BUILD) PYTHON=$(PYTHON) bash perf/run.sh $(BENCH_BIN)
 
 # Work-precision study of the electrical knobs (dt, gate scheme, cable method, current
-# coupling, fast kernels): about 40 min on 1 core, resumable (runs kept in $(BUILD)/wp); writes
+# coupling, fast kernels; the cable methods on myelinated fibres: wp_myelinated.py, 5 min):
+# about 40 min on 1 core, resumable (runs kept in $(BUILD)/wp); writes
 # perf/workprecision.csv, perf/wp_<scene>.png and perf/WORKPRECISION.md. Not part of check.
 # WP_ARGS="--legacy-from perf/workprecision_20261212.csv" carries the first study's rows for
 # the knobs it alone covered instead of re-running them (about 15 min).
 workprecision: depcheck $(BIN)
 	OMP_NUM_THREADS=1 $(PYTHON) tools/workprecision.py --bin $(BIN) --work $(BUILD)/wp --out perf $(WP_ARGS)
+	OMP_NUM_THREADS=1 $(PYTHON) tools/wp_myelinated.py --bin $(BIN) --work $(BUILD)/wp_my --out perf
 
 run: all
 	@mkdir -p out
