@@ -242,8 +242,8 @@ static const NsKey KEYS[] = {
      "", "false: a piezo re-solve at a held load is elastic about the committed plastic state "
      "(no return mapping; measured error in README decisions); true: full J2 return in it too"},
 
-    {"numerics", "dt_us", NS_KEY_DOUBLE, OFF(numerics.dt_us), "10", 1e-6, 1e6, NULL, "us",
-     "membrane (electrical) time step"},
+    {"numerics", "dt_us", NS_KEY_DOUBLE, OFF(numerics.dt_us), "5", 1e-6, 1e6, NULL, "us",
+     "membrane (electrical) time step (5 us: <= 0.5 mV on fibre #3 in every work-precision scene with trbdf2, perf/WORKPRECISION.md)"},
     {"numerics", "gate_scheme", NS_KEY_ENUM, OFF(numerics.gate_scheme), "rl", 0, 0, "rl|fe|rl2",
      "", "gates: Rush-Larsen, forward Euler, or the Strang-split second-order variant"},
     {"numerics", "fast_kernels", NS_KEY_BOOL, OFF(numerics.fast_kernels), "true", 0, 1, NULL, "",

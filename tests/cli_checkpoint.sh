@@ -35,10 +35,10 @@ mkdir -p "$T"/{a,b,c,k,e,m,x}
 # checkpoint), resumed to the end with the printed command.
 NERVESIM_STOP_AFTER_STEPS=130 "$NS" run "$S" "${C[@]}" -o "$T/b/r.h5" --checkpoint-every-ms 0.5 2>"$T/b/err1"; rc=$?
 if [ $rc -eq 130 ] && [ -f "$T/b/r.ckpt.h5" ] && [ ! -e "$T/b/r.h5" ] && [ ! -e "$T/b/r.h5.tmp" ] \
-   && grep -q "stopped by SIGINT at t = 1.3 ms (step 130 of 250)" "$T/b/err1" && [ -n "$(resume_cmd "$T/b/err1")" ]; then
+   && grep -q "stopped by SIGINT at t = 0.65 ms (step 130 of 500)" "$T/b/err1" && [ -n "$(resume_cmd "$T/b/err1")" ]; then
   ok stop_saves_checkpoint_no_output; else bad stop_saves_checkpoint_no_output "rc=$rc $(cat "$T/b/err1")"; fi
 (cd "$ROOT" && NERVESIM_STOP_AFTER_STEPS=190 eval "$(resume_cmd "$T/b/err1")" --quiet) 2>"$T/b/err2"; rc=$?
-[ $rc -eq 130 ] && grep -q "step 190 of 250" "$T/b/err2" && ok resumed_run_stops_again \
+[ $rc -eq 130 ] && grep -q "step 190 of 500" "$T/b/err2" && ok resumed_run_stops_again \
   || bad resumed_run_stops_again "rc=$rc $(cat "$T/b/err2")"
 (cd "$ROOT" && eval "$(resume_cmd "$T/b/err2")" --quiet) 2>"$T/b/err3" || bad resume_to_end "$(cat "$T/b/err3")"
 same "$T/a/r.h5" "$T/b/r.h5" coupled_resume_bit_identical

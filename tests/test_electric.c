@@ -199,7 +199,7 @@ static void test_gate_out_of_range_reported(void **st) {
   assert_int_equal(rc, NS_ERR_NUMERIC);
   assert_non_null(strstr(err.msg, "gate h_ls"));
   assert_non_null(strstr(err.msg, "patch 7 (fibre #1"));
-  assert_non_null(strstr(err.msg, "t = 0 to 0.01 ms"));
+  assert_non_null(strstr(err.msg, "t = 0 to 0.005 ms")); /* one default 5 us step */
   assert_true(elec_patch_voltage(e)[7] == v0); /* and the cable did not move on */
   elec_destroy(e);
   geometry_destroy(&g);

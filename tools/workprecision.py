@@ -81,7 +81,7 @@ COMMON = ["output.probe_interval_ms=0.01", "output.xdmf=false"]
 FIBRE = 3
 LEVEL_MV = 0.0  # spike-time level
 TOL_LINF_MV, TOL_SPIKE_MS = 0.5, 0.05
-DEFAULT_CASE = dict(gate="rl", method="trbdf2", dt=10.0, fast=True, stages=0, lin=True)
+DEFAULT_CASE = dict(gate="rl", method="trbdf2", dt=5.0, fast=True, stages=0, lin=True)
 # (the default until 2026-12-12, rl / implicit / explicit current, first order: its ladder
 # stays in the plan for comparison)
 # Reference: Richardson extrapolation V(h) + (V(h) - V(2h)) / (2^p - 1) of the finest pair of
@@ -734,7 +734,7 @@ def write_md(rows, notes, scenes, path, args):
             if not 0.8 <= p <= 2.3:
                 continue
             d = r["dt_us"] * (TOL_LINF_MV / r["linf_mV"]) ** (1.0 / p)
-            est.append(f"{lab} ≈ {d:.2g} µs (about {10.0 / d:.2g} x the default's steps)")
+            est.append(f"{lab} ≈ {d:.2g} µs (about {DEFAULT_CASE['dt'] / d:.2g} x the default's steps)")
         if est:
             L.append(f"\nExtrapolated with the observed order from the finest dt run, the largest "
                      f"step meeting L∞ ≤ {TOL_LINF_MV} mV: " + "; ".join(est) + ".\n")
