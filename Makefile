@@ -67,7 +67,7 @@ TEST_BIN := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC))
 BENCH_SRC:= $(wildcard perf/bench_*.c)
 BENCH_BIN:= $(patsubst perf/%.c,$(BUILD)/perf/%,$(BENCH_SRC))
 
-.PHONY: paper-checks all check verify bench run deps format clean tidy info depcheck docs fuzz fuzz-cli workprecision memcheck
+.PHONY: paper-checks all check verify bench run deps format clean tidy info depcheck docs fuzz fuzz-cli workprecision wp-coupling memcheck
 .SECONDARY:
 
 all: depcheck $(BIN)
@@ -132,6 +132,14 @@ bench: depcheck $(BIN) $(BENCH_BIN)
 # the knobs it alone covered instead of re-running them (about 15 min).
 workprecision: depcheck $(BIN)
 	OMP_NUM_THREADS=1 $(PYTHON) tools/workprecision.py --bin $(BIN) --work $(BUILD)/wp --out perf $(WP_ARGS)
+
+# Work-precision of the coupled scenes' knobs (grids, membrane step, nu, tol_force, piezo_tol,
+# mass scaling on a dynamic scene): about 35 CPU min on 1 core per run (-j 2), resumable (runs
+# kept in $(BUILD)/wp_coupling, a 60 CPU-min budget); writes perf/wp_coupling.csv,
+# perf/wp_coupling_<scene>.png and perf/WP_COUPLING.md. Not part of check.
+# WPC_ARGS="--cable-method cn" runs the study with another cable method (outputs suffixed).
+wp-coupling: depcheck $(BIN)
+	OMP_NUM_THREADS=1 $(PYTHON) tools/wp_coupling.py --bin $(BIN) --work $(BUILD)/wp_coupling --out perf $(WPC_ARGS)
 
 run: all
 	@mkdir -p out
