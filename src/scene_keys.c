@@ -212,8 +212,9 @@ static const NsKey KEYS[] = {
 
     {"material", "E_GPa", NS_KEY_DOUBLE, OFF(material.E_GPa), "1", 1e-12, 1e6, NULL, "GPa",
      "Young's modulus of every layer [U: seed]"},
-    {"material", "nu", NS_KEY_DOUBLE, OFF(material.nu), "0.49", -0.99, 0.4999, NULL, "",
-     "Poisson's ratio: near-incompressibility as a measured knob [R: physics.md b]"},
+    {"material", "nu", NS_KEY_DOUBLE, OFF(material.nu), "0.499", -0.99, 0.4999, NULL, "",
+     "Poisson's ratio: near-incompressibility as a measured knob (0.499: physics.md b; 0.49 "
+     "puts 2 % error on the membrane's areal strain under stretch, perf/WP_COUPLING.md)"},
     {"material", "density_kg_m3", NS_KEY_DOUBLE, OFF(material.density_kg_m3), "1000", 1e-6, 1e6,
      NULL, "kg/m^3", "density (dynamic mode) [R]"},
     {"material", "hardening", NS_KEY_ENUM, OFF(material.hardening), "abaqus", 0, 0,

@@ -78,7 +78,7 @@ P=("$ROOT/scenes/paper/small_un_s5_ac0.ini" --set grid.hz_um=2 --set scene.t_end
    --set load.on_ms=1)
 fault no_convergence 4 0.5 0.5 "mechanics: no convergence at t = 1 ms in the increment of load \
 factor 0 -> 0.38|relative residual 0.187 > tol_force 0.0001 after 20 relaxation sweeps \
-([mechanics] max_iter = 20)|before them nonlinear CG|largest residual (y) at node|remedy: a \
+([mechanics] max_iter = 20)|before them nonlinear CG|largest residual (x) at node|remedy: a \
 larger max_iter" -- "${P[@]}" --set mechanics.max_iter=20
 
 # Not a fault: a pressure step applied after the start-up steps, at the default step. The

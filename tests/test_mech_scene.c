@@ -76,7 +76,7 @@ static void test_lateral_pressure(void **st) {
   /* sigma_xx = sigma_yy = -p, sigma_zz = 0: eps_xx = -p (1 - nu)/E, eps_zz = 2 nu p / E, with
    * the origin fixed, u = eps x. Tolerance: the relaxation's force tolerance 1e-5 and the
    * follower load's geometric terms (p/E ~ 2e-4) stay far below 1 %. */
-  double p = 192e3, E = 1e9, nu = 0.49;
+  double p = 192e3, E = 1e9, nu = 0.499; /* the default material.nu */
   double ux_exact = -p * (1 - nu) / E * xc * 1e9, uz_exact = 2 * nu * p / E * zc * 1e9;
   printf("192 kPa: ux %.6g nm (exact %.6g), uz %.6g nm (exact %.6g)\n", ux, ux_exact, uz, uz_exact);
   assert_rel(ux, ux_exact, 0.01);
