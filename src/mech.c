@@ -340,7 +340,12 @@ static void eig_predictor(MechState *st, double lam) {
 /* A converged increment: evaluate the state and commit it (a trial solve only evaluates). */
 static int finish_increment(MechState *st, double lam, double lam0, int trial, double t_s) {
   MechHexSums hs;
-  int rc = mech_internal_residual(st, lam, MECH_K_STATE | MECH_K_ENERGY, 0.0, &hs);
+  int rc = NS_OK;
+  if (st->cg_state_ok) /* the CG's confirming evaluation at this u stored it (mech_cg.c) */
+    hs = st->cg_hs;
+  else
+    rc = mech_internal_residual(st, lam, MECH_K_STATE | MECH_K_ENERGY, 0.0, &hs);
+  st->cg_state_ok = 0;
   if (rc != NS_OK) {
     ptrdiff_t cell;
     double J = mech_min_jacobian(st, &cell);

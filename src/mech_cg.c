@@ -274,6 +274,7 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
     want_coarse = 0;
   }
   memset(d, 0, n3 * sizeof(double));
+  st->cg_state_ok = 0;
   rc = mech_internal_residual(st, lam, 0, 0.0, &hs);
   evals++;
   if (rc != NS_OK) goto fail;
@@ -289,13 +290,19 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
     if (fresh) res = rel;
     if (rel <= st->p.qs_tol_force) {
       if (fresh) break;
-      rc = mech_internal_residual(st, lam, 0, 0.0, &hs);  /* confirm on the true residual */
+      /* confirm on the true residual. It is usually the last evaluation, so it also stores the
+       * state and the energy sums: the commit (mech.c, finish_increment) then needs no
+       * evaluation of its own at the same u (one of the ~4 a piezo re-solve needs at least) */
+      rc = mech_internal_residual(st, lam, MECH_K_STATE | MECH_K_ENERGY, 0.0, &hs);
       evals++;
       if (rc != NS_OK) goto fail;
       memcpy(rg, st->r, n3 * sizeof(double));
       fresh = 1;
+      st->cg_hs = hs;
+      st->cg_state_ok = 1;
       continue;
     }
+    st->cg_state_ok = 0;  /* u moves on */
     if (evals >= st->p.qs_max_iter) break;
     if (want_coarse && !cc.on && fresh) {  /* the start needs work: build the coarse level */
       want_coarse = 0;
@@ -363,6 +370,7 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
   *iters = evals;
   *res_out = res;
   if (!(res <= st->p.qs_tol_force)) {
+    st->cg_state_ok = 0;
     snprintf(st->errmsg, sizeof st->errmsg, "nonlinear CG reached relative residual %.3g in %ld "
              "force evaluations", res, evals);
     (void)t_s, (void)lam;
@@ -370,6 +378,7 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
   }
   return NS_OK;
 fail:
+  st->cg_state_ok = 0;
   ns_free(z), ns_free(usave), coarse_free(&cc);
   *iters = evals;
   *res_out = INFINITY;

@@ -327,6 +327,9 @@ typedef struct {
   int extra_flags;      /* MECH_K_* added to every evaluation of the present increment */
   double *cg_coarse;    /* factorised CG coarse level kept between elastic piezo re-solves */
   int cg_coarse_ok;     /* 1: cg_coarse holds the level of the present (elastic) stiffness */
+  int cg_state_ok;      /* 1: the CG's last evaluation, at the answer, stored the state (sig,
+                           ep, ...) and its energy sums in cg_hs: the commit reuses them */
+  MechHexSums cg_hs;
   /* scratch */
   double *layer_sums, *rpart, *diag;
   /* the last fault: kind, the cell (or node) it names, -1 when none */
