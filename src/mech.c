@@ -149,6 +149,7 @@ int mech_internal_residual(MechState *st, double lam, int flags, double dt, Mech
     a.bv_quad = st->p.bv_quad;
   }
   int rc = mech_hex8_forces(&a, hs);
+  st->evaluations++;
   mech_internal_external_forces(st, lam, st->fext);
   for (ptrdiff_t b = 0; b < st->nbnd; b++) {
     ptrdiff_t n = st->bnd[b];

@@ -299,7 +299,7 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
       memcpy(rg, st->r, n3 * sizeof(double));
       fresh = 1;
       st->cg_hs = hs;
-      st->cg_state_ok = 1;
+      st->cg_state_ok = !st->p.qs_cg_no_reuse;
       continue;
     }
     st->cg_state_ok = 0;  /* u moves on */

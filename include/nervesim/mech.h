@@ -248,6 +248,9 @@ typedef struct {
                                      default 0.02 */
   int qs_cg_coarse;               /* CG: 1 = two-level preconditioner, masses plus a global
                                      polynomial coarse space (default), 0 = masses only */
+  int qs_cg_no_reuse;             /* 1: the commit of a CG increment evaluates the state again
+                                     instead of taking the CG's confirming evaluation (the
+                                     reference path of tests/test_mech_outputs.c), default 0 */
   int mg_pre, mg_post;            /* smoothing sweeps per level before/after the coarse
                                      correction, defaults 8, 8 */
   int mg_coarse_iter;             /* sweeps on the coarsest level, default 400 */
@@ -330,6 +333,9 @@ typedef struct {
   int cg_state_ok;      /* 1: the CG's last evaluation, at the answer, stored the state (sig,
                            ep, ...) and its energy sums in cg_hs: the commit reuses them */
   MechHexSums cg_hs;
+  long evaluations;     /* residual evaluations of the QS solvers so far, all included (the
+                           run report counts the solver's own only); a diagnostic, not saved
+                           in checkpoints */
   /* scratch */
   double *layer_sums, *rpart, *diag;
   /* the last fault: kind, the cell (or node) it names, -1 when none */
