@@ -64,7 +64,7 @@ int mech_create(MechState *st, const Grid *g, const MechParams *p, const uint8_t
   st->cs = ns_pad(st->ncell);
   const ptrdiff_t n3 = 3 * st->ns, c6 = 6 * st->cs;
   double **node3[] = {&st->u, &st->v, &st->r, &st->rprev, &st->u_n, &st->u_nm1, &st->r_n,
-                      &st->fext, &st->fext_n, &st->frel, &st->cg_rold};
+                      &st->fext, &st->fext_n, &st->frel, &st->cg_rold, &st->pz_f, &st->pz_fs};
   double **cell6[] = {&st->sig, &st->sig_n, &st->eig, &st->eig_n, &st->be, &st->be_n,
                       &st->deig_prev};
   double **cell1[] = {&st->ep, &st->ep_n, &st->q, &st->q_n, &st->rho_cell};
@@ -108,7 +108,7 @@ int mech_create(MechState *st, const Grid *g, const MechParams *p, const uint8_t
 
 void mech_destroy(MechState *st) {
   void *ptrs[] = {st->u, st->v, st->r, st->rprev, st->u_n, st->u_nm1, st->r_n, st->fext,
-                  st->fext_n, st->frel, st->cg_rold, st->sig, st->sig_n, st->eig, st->eig_n, st->be, st->be_n,
+                  st->fext_n, st->frel, st->cg_rold, st->pz_f, st->pz_fs, st->sig, st->sig_n, st->eig, st->eig_n, st->be, st->be_n,
                   st->deig_prev, st->ep, st->ep_n, st->q, st->q_n, st->rho_cell, st->minv, st->mass, st->diag,
                   st->bc, st->region, st->layer_sums, st->rpart, st->bnd, st->cg_coarse};
   for (size_t i = 0; i < sizeof ptrs / sizeof *ptrs; i++) ns_free(ptrs[i]);
@@ -320,7 +320,24 @@ static void extrapolate_predictor(MechState *st, double lam, double lam0, double
  * potential successive changes are nearly parallel (the fibre depolarises as a whole), and the
  * solver starts close to the answer. The residual at the committed state is kept as the
  * reference of the relative test, so the answer meets the same tolerance as without it. */
-static void eig_predictor(MechState *st, double lam) {
+/* Elastic re-solves (the default) can skip the evaluation at the committed state: at u = u_n
+ * the elastic trial stress is sigma_n - C : de exactly (no rotation, no strain increment, no
+ * return mapping), so the residual there is linear in the eigenstrain change, and the CG's
+ * start residual r_s at u_n + a D (D = u_n - u_nm1) gives it as r_s + a K D (mech_cg.c). K D is
+ * carried from one re-solve to the next without evaluations: K D_new = (r_s - r_final) + a K D
+ * (pz_f), exact up to the tangent's drift and the leftovers r_final (~tol each). Only the norm
+ * is used, as the reference of the relative test, and the estimate drifts (measured on
+ * scenes/default.ini: 2e-4 of the norm per re-solve, 0.75 % after 30), which in an unloaded
+ * scene, where this norm is the reference, moved the axial displacement by 0.9 % (the
+ * tolerance-level noise of the slowest mode; perf/PIEZO_RESOLVE.md). So the estimate is used
+ * only where the reaction is the reference: the last re-solve's norm below half the force
+ * scale (and the CG evaluates u_n after all if the estimate comes within 0.9 of it), and the
+ * answers are those of the evaluated norm bit for bit. A chain of PZ_CHAIN re-solves or a
+ * product of the scales |a| above PZ_AMP (the recursion multiplies the old force's error by a)
+ * evaluates u_n as before and restarts it from the exact force. */
+#define PZ_CHAIN 50
+#define PZ_AMP 2.0
+static void eig_predictor(MechState *st, double lam, int elastic) {
   const ptrdiff_t n6 = 6 * st->cs, n3 = 3 * st->ns;
   double num = 0.0, den = 0.0;
   for (ptrdiff_t i = 0; i < n6; i++) {
@@ -328,10 +345,23 @@ static void eig_predictor(MechState *st, double lam) {
     den += st->deig_prev[i] * st->deig_prev[i];
   }
   if (!(den > 0)) return;
-  MechHexSums hs;
-  if (mech_internal_residual(st, lam, 0, 0.0, &hs) != NS_OK) return;
-  st->cg_r0_hint = sqrt(mech_internal_dot_free(st, st->r, st->r));
   const double a = num / den;
+  if (elastic && st->pz_fok > 0 && st->pz_fok < PZ_CHAIN && st->pz_amp * fabs(a) <= PZ_AMP &&
+      st->pz_hint_prev < 0.5 * mech_internal_force_scale(st)) {
+    st->pz_mode = PZ_LINEAR;
+    st->pz_a = a;
+    st->pz_amp *= fabs(a);
+  } else {
+    MechHexSums hs;
+    if (mech_internal_residual(st, lam, 0, 0.0, &hs) != NS_OK) return;
+    st->cg_r0_hint = sqrt(mech_internal_dot_free(st, st->r, st->r));
+    if (elastic) {
+      memcpy(st->pz_fs, st->r, n3 * sizeof(double));
+      st->pz_mode = PZ_SET;
+      st->pz_fok = 0;  /* a fresh chain */
+      st->pz_amp = 1.0;
+    }
+  }
   for (ptrdiff_t i = 0; i < n3; i++) st->u[i] = st->u_n[i] + a * (st->u_n[i] - st->u_nm1[i]);
 }
 
@@ -373,8 +403,8 @@ static void restart_increment(MechState *st, double lam, double top) {
     if (st->bc[st->bnd[b]] & MECH_BC_DRIVEN) st->u[2 * ns + st->bnd[b]] = lam * top;
 }
 
-static int solve_increment(MechState *st, double lam, double t_s, long *iters, long *cycles,
-                           int keep_u, int trial) {
+static int solve_increment_inner(MechState *st, double lam, double t_s, long *iters,
+                                 long *cycles, int keep_u, int trial) {
   const ptrdiff_t ns = st->ns, nn = st->nnode;
   const double lam0 = st->lambda_n;
   const double top = st->p.load.stretch && !st->released ? st->p.load.end_displacement_m : 0.0;
@@ -399,8 +429,11 @@ static int solve_increment(MechState *st, double lam, double t_s, long *iters, l
   if (affine && !keep_u) affine_predictor(st, lam - lam0);
   st->cg_r0_hint = 0.0;
   st->extra_flags = lam == lam0 && st->p.eig_elastic ? MECH_K_ELASTIC : 0;
+  const int piezo_el = !keep_u && lam == lam0 && st->eig_used && (st->extra_flags & MECH_K_ELASTIC);
+  st->pz_mode = piezo_el ? PZ_COPY : PZ_NONE;  /* u = u_n unless the predictor moves it */
+  if (!piezo_el) st->pz_fok = 0;
   if (!keep_u && lam == lam0 && st->prev_eig_only && st->eig_used)
-    eig_predictor(st, lam);
+    eig_predictor(st, lam, piezo_el);
   for (ptrdiff_t b = 0; b < st->nbnd; b++) {
     ptrdiff_t n = st->bnd[b];
     for (int c = 0; c < 3; c++)
@@ -489,6 +522,23 @@ static int solve_increment(MechState *st, double lam, double t_s, long *iters, l
   if (it > st->p.qs_max_iter)
     return mech_fault_qs_noconv(st, t_s, lam0, lam, res, st->p.qs_max_iter, first);
   return finish_increment(st, lam, lam0, trial, t_s);
+}
+
+/* The increment and the piezo force bookkeeping (eig_predictor): a committed elastic re-solve
+ * leaves pz_f = K (u_n - u_nm1) = its start force at the old u_n minus its converged residual
+ * (still in st->r); anything else ends the chain. */
+static int solve_increment(MechState *st, double lam, double t_s, long *iters, long *cycles,
+                           int keep_u, int trial) {
+  int rc = solve_increment_inner(st, lam, t_s, iters, cycles, keep_u, trial);
+  if (st->pz_mode != PZ_NONE && rc == NS_OK && !trial && st->p.qs_solver == MECH_QS_CG) {
+    for (ptrdiff_t i = 0; i < 3 * st->ns; i++) st->pz_f[i] = st->pz_fs[i] - st->r[i];
+    st->pz_fok = st->pz_mode == PZ_LINEAR ? st->pz_fok + 1 : 1;  /* else exact: a new chain */
+    if (st->pz_mode != PZ_LINEAR) st->pz_amp = 1.0;
+  } else {
+    st->pz_fok = 0;
+  }
+  st->pz_mode = PZ_NONE;
+  return rc;
 }
 
 /* Fraction t in [0, 1] of the step from the committed stress sig_n to the (elastic trial)

@@ -281,6 +281,26 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
   memcpy(rg, st->r, n3 * sizeof(double));
   fresh = 1;
   r0 = sqrt(mech_internal_dot_free(st, rg, rg));  /* no load, no reaction (pure eigenstrain): relative drop */
+  if (st->pz_mode == PZ_COPY) {  /* piezo bookkeeping (mech.c, eig_predictor) */
+    memcpy(st->pz_fs, rg, n3 * sizeof(double));
+  } else if (st->pz_mode == PZ_LINEAR) {  /* the residual at u_n, by linearity */
+    for (ptrdiff_t i = 0; i < n3; i++) st->pz_fs[i] = rg[i] + st->pz_a * st->pz_f[i];
+    st->cg_r0_hint = sqrt(mech_internal_dot_free(st, st->pz_fs, st->pz_fs));
+    if (st->cg_r0_hint > 0.9 * mech_internal_force_scale(st)) {
+      /* the reference may then be this estimate: evaluate u_n after all (rare) */
+      memcpy(z, u, n3 * sizeof(double));
+      memcpy(u, st->u_n, n3 * sizeof(double));
+      rc = mech_internal_residual(st, lam, 0, 0.0, &hs);
+      evals++;
+      memcpy(u, z, n3 * sizeof(double));
+      if (rc != NS_OK) goto fail;
+      memcpy(st->pz_fs, st->r, n3 * sizeof(double));
+      st->cg_r0_hint = sqrt(mech_internal_dot_free(st, st->r, st->r));
+      st->pz_mode = PZ_SET;
+      memcpy(st->r, rg, n3 * sizeof(double));  /* r of the start again (u is restored) */
+    }
+  }
+  st->pz_hint_prev = st->cg_r0_hint;
   r0 = fmax(r0, st->cg_r0_hint);     /* measured before a predictor moved u */
   for (;;) {
     const double rr = mech_internal_dot_free(st, rg, rg);
@@ -371,6 +391,7 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
   *res_out = res;
   if (!(res <= st->p.qs_tol_force)) {
     st->cg_state_ok = 0;
+    st->pz_mode = PZ_NONE;
     snprintf(st->errmsg, sizeof st->errmsg, "nonlinear CG reached relative residual %.3g in %ld "
              "force evaluations", res, evals);
     (void)t_s, (void)lam;
@@ -379,6 +400,7 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
   return NS_OK;
 fail:
   st->cg_state_ok = 0;
+  st->pz_mode = PZ_NONE;  /* the answer comes from elsewhere: the piezo chain ends */
   ns_free(z), ns_free(usave), coarse_free(&cc);
   *iters = evals;
   *res_out = INFINITY;

@@ -60,6 +60,8 @@ int mech_state_io(MechState *st, CkptIO *io, const char *group) {
       CKPT_VAL("steps", &st->steps), CKPT_VAL("history_n", &h->n),
       CKPT_ARR("cg_coarse", st->cg_coarse, (size_t)mech_internal_cg_coarse_size(st->g)),
       CKPT_VAL("cg_coarse_ok", &st->cg_coarse_ok),
+      CKPT_ARR("pz_f", st->pz_f, n3), CKPT_VAL("pz_fok", &st->pz_fok),
+      CKPT_VAL("pz_amp", &st->pz_amp), CKPT_VAL("pz_hint_prev", &st->pz_hint_prev),
   };
   int rc = ckpt_table(io, group, t, sizeof t / sizeof *t);
   if (rc) return rc;

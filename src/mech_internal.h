@@ -14,6 +14,10 @@ double mech_internal_force_scale(MechState *st);
 double mech_internal_initial_damping(const MechState *st);
 int mech_internal_eig_nonzero(const MechState *st);
 double mech_internal_eig_changed(const MechState *st);
+/* What the CG does with its start evaluation r_s for the piezo bookkeeping (MechState.pz_mode):
+ * nothing; copy it to pz_fs (the start is u_n); pz_fs = r_s + pz_a pz_f, the residual at u_n
+ * by linearity, whose norm is the test's reference (cg_r0_hint); pz_fs set already. */
+enum { PZ_NONE = 0, PZ_COPY = 1, PZ_LINEAR = 2, PZ_SET = 3 };
 /* Switch the driven end to a dead force equal to its support force in r (N). */
 void mech_internal_release(MechState *st);
 void mech_internal_history_append(MechState *st, double t_s, double iterations);

@@ -43,36 +43,42 @@ static void test_eigenstrain_and_sleep(void **s) {
   unmake(&f);
 }
 
-/* A piezo re-solve commits the state of the CG's confirming evaluation instead of evaluating
- * again at the same u (mech_cg.c, finish_increment in mech.c). Against the re-evaluating path
- * (qs_cg_no_reuse) on a stretched block driven by a changing eigenstrain in one column of
- * cells: the same displacements, stresses and energies bit for bit (the flags that store the
- * state do not change the forces), and one evaluation fewer per re-solve that ends on a
- * confirmation (measured: all 12 here; asserted: at least half of them). */
+/* Two evaluations an elastic piezo re-solve no longer makes, on a stretched block driven by a
+ * changing eigenstrain in one column of cells (the reaction is the test's reference):
+ * - the commit takes the state of the CG's confirming evaluation instead of evaluating again at
+ *   the same u (mech_cg.c, finish_increment in mech.c); against the re-evaluating path
+ *   (qs_cg_no_reuse): the same displacements, stresses and energies bit for bit (the flags that
+ *   store the state do not change the forces), one evaluation fewer per re-solve that ends on a
+ *   confirmation (measured 7 of 12 here; asserted >= 4);
+ * - the residual at the committed state comes from the CG's start by linearity (eig_predictor);
+ *   against evaluating it (the chain cut before every re-solve): the same u bit for bit (the
+ *   reference is the reaction either way), one evaluation fewer per re-solve after the first two
+ *   (measured 11 in total with the above; asserted >= 6). */
 static void test_piezo_commit_reuses_confirm(void **s) {
   (void)s;
-  Fix f[2];
-  long res[2] = {0, 0};
-  for (int v = 0; v < 2; v++) {
+  Fix f[3];
+  long res[3] = {0, 0, 0};
+  for (int v = 0; v < 3; v++) {
     MechParams p;
     mech_params_default(&p);
     p.load.on_s = 0, p.load.off_s = 1.0;
     p.load.stretch = 1, p.load.end_displacement_m = 0.01 * 4e-6;
     p.eig_elastic = 1;
     p.qs_tol_force = 1e-4;
-    p.qs_cg_no_reuse = v;
+    p.qs_cg_no_reuse = v == 1;
     assert_int_equal(grid_create_uniform(&f[v].g, 4, 1e-6, 4, 1e-6, 8, 4e-6), NS_OK);
     assert_int_equal(mech_create(&f[v].st, &f[v].g, &p, NULL), NS_OK);
     MechState *st = &f[v].st;
     MechSolveInfo si;
     assert_int_equal(mech_advance(st, 1e-4, &si), NS_OK);  /* the stretch */
     for (int step = 1; step <= 12; step++) {
-      const double a = 2e-3 * sin(0.4 * step);  /* a swing, like an action potential's */
+      const double a = 2e-4 * sin(0.2 * step);  /* a swing, like an action potential's */
       for (int k = 0; k < f[v].g.nz; k++)
         for (int j = 0; j < 4; j++) {
           const ptrdiff_t c = grid_cell_index(4, 4, 1, j, k);
           st->eig[c] = a, st->eig[2 * st->cs + c] = -0.5 * a;
         }
+      if (v == 2) st->pz_fok = 0;  /* no chain: evaluate the committed state every time */
       const long e0 = st->evaluations;
       int rc = mech_advance(st, 1e-4 * (step + 1), &si);
       if (rc) printf("  %s\n", st->errmsg);
@@ -82,15 +88,17 @@ static void test_piezo_commit_reuses_confirm(void **s) {
       res[v] += st->evaluations - e0;
     }
   }
-  const MechState *A = &f[0].st, *B = &f[1].st;
-  printf("  12 piezo re-solves: %ld evaluations reusing the confirmation, %ld re-evaluating\n",
-         res[0], res[1]);
+  const MechState *A = &f[0].st, *B = &f[1].st, *C = &f[2].st;
+  printf("  12 piezo re-solves: %ld evaluations reusing the confirmation, %ld re-evaluating, "
+         "%ld evaluating the committed state\n", res[0], res[1], res[2]);
+  assert_memory_equal(A->u_n, C->u_n, 3 * A->ns * sizeof(double));
+  assert_true(res[0] <= res[2] - 6);
   assert_memory_equal(A->u_n, B->u_n, 3 * A->ns * sizeof(double));
   assert_memory_equal(A->sig_n, B->sig_n, 6 * A->cs * sizeof(double));
   assert_memory_equal(A->ep_n, B->ep_n, A->cs * sizeof(double));
   assert_true(A->en.internal == B->en.internal && A->en.elastic == B->en.elastic);
-  assert_true(res[0] <= res[1] - 6);
-  unmake(&f[0]), unmake(&f[1]);
+  assert_true(res[0] <= res[1] - 4);
+  unmake(&f[0]), unmake(&f[1]), unmake(&f[2]);
 }
 
 static void test_patch_sampling(void **s) {

@@ -333,6 +333,13 @@ typedef struct {
   int cg_state_ok;      /* 1: the CG's last evaluation, at the answer, stored the state (sig,
                            ep, ...) and its energy sums in cg_hs: the commit reuses them */
   MechHexSums cg_hs;
+  /* Elastic piezo re-solves (src/mech.c, eig_predictor): pz_f ~ K (u_n - u_nm1), the force of
+   * the last re-solve's displacement change, from a chain of pz_fok re-solves (0: none) whose
+   * scales multiply to pz_amp; pz_fs collects the present re-solve's force at u_n; pz_mode
+   * tells the CG what to do with its start evaluation (PZ_* in mech_internal.h), pz_a the
+   * predictor's scale; pz_hint_prev the last CG's reference norm from the committed state */
+  double *pz_f, *pz_fs, pz_a, pz_amp, pz_hint_prev;
+  int pz_fok, pz_mode;
   long evaluations;     /* residual evaluations of the QS solvers so far, all included (the
                            run report counts the solver's own only); a diagnostic, not saved
                            in checkpoints */
