@@ -274,12 +274,33 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
     want_coarse = 0;
   }
   memset(d, 0, n3 * sizeof(double));
+  st->cg_state_ok = 0;
   rc = mech_internal_residual(st, lam, 0, 0.0, &hs);
   evals++;
   if (rc != NS_OK) goto fail;
   memcpy(rg, st->r, n3 * sizeof(double));
   fresh = 1;
   r0 = sqrt(mech_internal_dot_free(st, rg, rg));  /* no load, no reaction (pure eigenstrain): relative drop */
+  if (st->pz_mode == PZ_COPY) {  /* piezo bookkeeping (mech.c, eig_predictor) */
+    memcpy(st->pz_fs, rg, n3 * sizeof(double));
+  } else if (st->pz_mode == PZ_LINEAR) {  /* the residual at u_n, by linearity */
+    for (ptrdiff_t i = 0; i < n3; i++) st->pz_fs[i] = rg[i] + st->pz_a * st->pz_f[i];
+    st->cg_r0_hint = sqrt(mech_internal_dot_free(st, st->pz_fs, st->pz_fs));
+    if (st->cg_r0_hint > 0.9 * mech_internal_force_scale(st)) {
+      /* the reference may then be this estimate: evaluate u_n after all (rare) */
+      memcpy(z, u, n3 * sizeof(double));
+      memcpy(u, st->u_n, n3 * sizeof(double));
+      rc = mech_internal_residual(st, lam, 0, 0.0, &hs);
+      evals++;
+      memcpy(u, z, n3 * sizeof(double));
+      if (rc != NS_OK) goto fail;
+      memcpy(st->pz_fs, st->r, n3 * sizeof(double));
+      st->cg_r0_hint = sqrt(mech_internal_dot_free(st, st->r, st->r));
+      st->pz_mode = PZ_SET;
+      memcpy(st->r, rg, n3 * sizeof(double));  /* r of the start again (u is restored) */
+    }
+  }
+  st->pz_hint_prev = st->cg_r0_hint;
   r0 = fmax(r0, st->cg_r0_hint);     /* measured before a predictor moved u */
   for (;;) {
     const double rr = mech_internal_dot_free(st, rg, rg);
@@ -289,13 +310,19 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
     if (fresh) res = rel;
     if (rel <= st->p.qs_tol_force) {
       if (fresh) break;
-      rc = mech_internal_residual(st, lam, 0, 0.0, &hs);  /* confirm on the true residual */
+      /* confirm on the true residual. It is usually the last evaluation, so it also stores the
+       * state and the energy sums: the commit (mech.c, finish_increment) then needs no
+       * evaluation of its own at the same u (one of the ~4 a piezo re-solve needs at least) */
+      rc = mech_internal_residual(st, lam, MECH_K_STATE | MECH_K_ENERGY, 0.0, &hs);
       evals++;
       if (rc != NS_OK) goto fail;
       memcpy(rg, st->r, n3 * sizeof(double));
       fresh = 1;
+      st->cg_hs = hs;
+      st->cg_state_ok = !st->p.qs_cg_no_reuse;
       continue;
     }
+    st->cg_state_ok = 0;  /* u moves on */
     if (evals >= st->p.qs_max_iter) break;
     if (want_coarse && !cc.on && fresh) {  /* the start needs work: build the coarse level */
       want_coarse = 0;
@@ -363,6 +390,8 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
   *iters = evals;
   *res_out = res;
   if (!(res <= st->p.qs_tol_force)) {
+    st->cg_state_ok = 0;
+    st->pz_mode = PZ_NONE;
     snprintf(st->errmsg, sizeof st->errmsg, "nonlinear CG reached relative residual %.3g in %ld "
              "force evaluations", res, evals);
     (void)t_s, (void)lam;
@@ -370,6 +399,8 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
   }
   return NS_OK;
 fail:
+  st->cg_state_ok = 0;
+  st->pz_mode = PZ_NONE;  /* the answer comes from elsewhere: the piezo chain ends */
   ns_free(z), ns_free(usave), coarse_free(&cc);
   *iters = evals;
   *res_out = INFINITY;

@@ -248,6 +248,9 @@ typedef struct {
                                      default 0.02 */
   int qs_cg_coarse;               /* CG: 1 = two-level preconditioner, masses plus a global
                                      polynomial coarse space (default), 0 = masses only */
+  int qs_cg_no_reuse;             /* 1: the commit of a CG increment evaluates the state again
+                                     instead of taking the CG's confirming evaluation (the
+                                     reference path of tests/test_mech_outputs.c), default 0 */
   int mg_pre, mg_post;            /* smoothing sweeps per level before/after the coarse
                                      correction, defaults 8, 8 */
   int mg_coarse_iter;             /* sweeps on the coarsest level, default 400 */
@@ -327,6 +330,19 @@ typedef struct {
   int extra_flags;      /* MECH_K_* added to every evaluation of the present increment */
   double *cg_coarse;    /* factorised CG coarse level kept between elastic piezo re-solves */
   int cg_coarse_ok;     /* 1: cg_coarse holds the level of the present (elastic) stiffness */
+  int cg_state_ok;      /* 1: the CG's last evaluation, at the answer, stored the state (sig,
+                           ep, ...) and its energy sums in cg_hs: the commit reuses them */
+  MechHexSums cg_hs;
+  /* Elastic piezo re-solves (src/mech.c, eig_predictor): pz_f ~ K (u_n - u_nm1), the force of
+   * the last re-solve's displacement change, from a chain of pz_fok re-solves (0: none) whose
+   * scales multiply to pz_amp; pz_fs collects the present re-solve's force at u_n; pz_mode
+   * tells the CG what to do with its start evaluation (PZ_* in mech_internal.h), pz_a the
+   * predictor's scale; pz_hint_prev the last CG's reference norm from the committed state */
+  double *pz_f, *pz_fs, pz_a, pz_amp, pz_hint_prev;
+  int pz_fok, pz_mode;
+  long evaluations;     /* residual evaluations of the QS solvers so far, all included (the
+                           run report counts the solver's own only); a diagnostic, not saved
+                           in checkpoints */
   /* scratch */
   double *layer_sums, *rpart, *diag;
   /* the last fault: kind, the cell (or node) it names, -1 when none */
