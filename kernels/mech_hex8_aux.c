@@ -222,41 +222,63 @@ int mech_hex8_forces_ref(const MechHexArgs *a, MechHexSums *out) {
   return bad ? NS_ERR_NUMERIC : NS_OK;
 }
 
+/* Per-cell pieces shared by the Gershgorin bound and the stencil assembly: nodes, reference
+ * and current gradients (g = F^-T g0), the committed Cauchy stress, volume, moduli and the
+ * hourglass stiffness. Returns 0 when J <= 0 (then J = 1e-3 and F = I stand in). */
+typedef struct {
+  ptrdiff_t node[8];
+  double sg[8][3], g0[8][3], gb[8][3], S[9], V0, V, lam, mu, khg;
+} CellTan;
+
+static int cell_tangent_setup(const MechHexArgs *a, int i, int j, int k, CellTan *t) {
+  const int nx = a->nx, ny = a->ny;
+  const ptrdiff_t ns = a->ns, cs = a->cs;
+  const ptrdiff_t e = grid_cell_index(nx, ny, i, j, k);
+  const MechMatK *m = a->region ? &a->mat[a->region[e]] : a->mat;
+  const double hx = a->hx[i], hy = a->hy[j], hz = a->hz[k], V0 = hx * hy * hz;
+  double F[9], Fi[9], J;
+  int ok = 1;
+  cell_nodes(nx, ny, i, j, k, t->node, t->sg);
+  for (int l = 0; l < 8; l++) {
+    t->g0[l][0] = t->sg[l][0] / (4 * hx);
+    t->g0[l][1] = t->sg[l][1] / (4 * hy);
+    t->g0[l][2] = t->sg[l][2] / (4 * hz);
+  }
+  grad_F(a->u, ns, t->node, t->g0, F);
+  inv3(F, Fi, &J);
+  if (!(J > 0)) ok = 0, J = 1e-3, memcpy(Fi, (double[9]){1, 0, 0, 0, 1, 0, 0, 0, 1}, sizeof Fi);
+  for (int l = 0; l < 8; l++)
+    for (int p = 0; p < 3; p++)
+      t->gb[l][p] = Fi[p] * t->g0[l][0] + Fi[3 + p] * t->g0[l][1] + Fi[6 + p] * t->g0[l][2];
+  const double *sn = a->sig_n + e;
+  const double S[9] = {sn[0], sn[5 * cs], sn[4 * cs], sn[5 * cs], sn[cs], sn[3 * cs],
+                       sn[4 * cs], sn[3 * cs], sn[2 * cs]};
+  memcpy(t->S, S, sizeof S);
+  t->V0 = V0;
+  t->V = J * V0;
+  t->lam = a->lam_cell ? a->lam_cell[e] : m->lam;
+  t->mu = a->mu_cell ? a->mu_cell[e] : m->mu;
+  double bb = 0;
+  for (int l = 0; l < 8; l++)
+    bb += V0 * V0 * (t->g0[l][0] * t->g0[l][0] + t->g0[l][1] * t->g0[l][1] + t->g0[l][2] * t->g0[l][2]);
+  t->khg = a->hg_kappa * (t->lam + 2 * t->mu) * bb / (3 * V0);
+  return ok;
+}
+
 int mech_hex8_gershgorin(const MechHexArgs *a, double *diag) {
   const int nx = a->nx, ny = a->ny, nz = a->nz;
-  const ptrdiff_t ns = a->ns, cs = a->cs;
   memset(diag, 0, sizeof(double) * (nx + 1) * (ny + 1) * (nz + 1));
   for (int phase = 0; phase < 2; phase++) {
 #pragma omp parallel for default(none) schedule(static) shared(a, diag) \
-    firstprivate(nx, ny, nz, ns, cs, phase) if ((ptrdiff_t)nx * ny * nz >= 4096)
+    firstprivate(nx, ny, nz, phase) if ((ptrdiff_t)nx * ny * nz >= 4096)
     for (int k = phase; k < nz; k += 2)
       for (int j = 0; j < ny; j++)
         for (int i = 0; i < nx; i++) {
-          const ptrdiff_t e = grid_cell_index(nx, ny, i, j, k);
-          const MechMatK *m = a->region ? &a->mat[a->region[e]] : a->mat;
-          const double hx = a->hx[i], hy = a->hy[j], hz = a->hz[k], V0 = hx * hy * hz;
-          ptrdiff_t node[8];
-          double sg[8][3], g0[8][3], F[9], Fi[9], J, gb[8][3];
-          cell_nodes(nx, ny, i, j, k, node, sg);
-          for (int l = 0; l < 8; l++) {
-            g0[l][0] = sg[l][0] / (4 * hx);
-            g0[l][1] = sg[l][1] / (4 * hy);
-            g0[l][2] = sg[l][2] / (4 * hz);
-          }
-          grad_F(a->u, ns, node, g0, F);
-          inv3(F, Fi, &J);
-          if (!(J > 0)) J = 1e-3, memcpy(Fi, (double[9]){1, 0, 0, 0, 1, 0, 0, 0, 1}, sizeof Fi);
-          for (int l = 0; l < 8; l++)  /* current gradients: g = F^-T g0 */
-            for (int p = 0; p < 3; p++)
-              gb[l][p] = Fi[p] * g0[l][0] + Fi[3 + p] * g0[l][1] + Fi[6 + p] * g0[l][2];
-          const double *sn = a->sig_n + e;
-          double S[9] = {sn[0], sn[5 * cs], sn[4 * cs], sn[5 * cs], sn[cs], sn[3 * cs],
-                         sn[4 * cs], sn[3 * cs], sn[2 * cs]};
-          double V = J * V0, lam = a->lam_cell ? a->lam_cell[e] : m->lam;
-          double mu = a->mu_cell ? a->mu_cell[e] : m->mu;
-          double bb = 0;
-          for (int l = 0; l < 8; l++) bb += V0 * V0 * (g0[l][0] * g0[l][0] + g0[l][1] * g0[l][1] + g0[l][2] * g0[l][2]);
-          double khg = a->hg_kappa * (lam + 2 * mu) * bb / (3 * V0);
+          CellTan t;
+          cell_tangent_setup(a, i, j, k, &t);
+          const ptrdiff_t *node = t.node;
+          double (*sg)[3] = t.sg, (*gb)[3] = t.gb, *S = t.S;
+          const double V = t.V, lam = t.lam, mu = t.mu, khg = t.khg;
           for (int I = 0; I < 8; I++) {
             double rowmax = 0;
             for (int ax = 0; ax < 3; ax++) {
@@ -291,40 +313,19 @@ int mech_hex8_gershgorin(const MechHexArgs *a, double *diag) {
  * planes, so each phase is race-free and the sum order is fixed. */
 int mech_hex8_stencil(const MechHexArgs *a, double *K) {
   const int nx = a->nx, ny = a->ny, nz = a->nz;
-  const ptrdiff_t ns = a->ns, cs = a->cs;
   memset(K, 0, sizeof(double) * MECH_STENCIL * (nx + 1) * (ny + 1) * (nz + 1));
   int bad = 0;
   for (int phase = 0; phase < 2; phase++) {
 #pragma omp parallel for default(none) schedule(static) shared(a, K) reduction(| : bad) \
-    firstprivate(nx, ny, nz, ns, cs, phase) if ((ptrdiff_t)nx * ny * nz >= 4096)
+    firstprivate(nx, ny, nz, phase) if ((ptrdiff_t)nx * ny * nz >= 4096)
     for (int k = phase; k < nz; k += 2)
       for (int j = 0; j < ny; j++)
         for (int i = 0; i < nx; i++) {
-          const ptrdiff_t e = grid_cell_index(nx, ny, i, j, k);
-          const MechMatK *m = a->region ? &a->mat[a->region[e]] : a->mat;
-          const double hx = a->hx[i], hy = a->hy[j], hz = a->hz[k], V0 = hx * hy * hz;
-          ptrdiff_t node[8];
-          double sg[8][3], g0[8][3], F[9], Fi[9], J, gb[8][3];
-          cell_nodes(nx, ny, i, j, k, node, sg);
-          for (int l = 0; l < 8; l++) {
-            g0[l][0] = sg[l][0] / (4 * hx);
-            g0[l][1] = sg[l][1] / (4 * hy);
-            g0[l][2] = sg[l][2] / (4 * hz);
-          }
-          grad_F(a->u, ns, node, g0, F);
-          inv3(F, Fi, &J);
-          if (!(J > 0)) bad = 1, J = 1e-3, memcpy(Fi, (double[9]){1, 0, 0, 0, 1, 0, 0, 0, 1}, sizeof Fi);
-          for (int l = 0; l < 8; l++)
-            for (int p = 0; p < 3; p++)
-              gb[l][p] = Fi[p] * g0[l][0] + Fi[3 + p] * g0[l][1] + Fi[6 + p] * g0[l][2];
-          const double *sn = a->sig_n + e;
-          double S[9] = {sn[0], sn[5 * cs], sn[4 * cs], sn[5 * cs], sn[cs], sn[3 * cs],
-                         sn[4 * cs], sn[3 * cs], sn[2 * cs]};
-          double V = J * V0, lam = a->lam_cell ? a->lam_cell[e] : m->lam;
-          double mu = a->mu_cell ? a->mu_cell[e] : m->mu;
-          double bb = 0;
-          for (int l = 0; l < 8; l++) bb += V0 * V0 * (g0[l][0] * g0[l][0] + g0[l][1] * g0[l][1] + g0[l][2] * g0[l][2]);
-          double khg = a->hg_kappa * (lam + 2 * mu) * bb / (3 * V0);
+          CellTan t;
+          if (!cell_tangent_setup(a, i, j, k, &t)) bad = 1;
+          const ptrdiff_t *node = t.node;
+          double (*sg)[3] = t.sg, (*gb)[3] = t.gb, *S = t.S;
+          const double V = t.V, lam = t.lam, mu = t.mu, khg = t.khg;
           for (int I = 0; I < 8; I++) {
             double *row = K + node[I] * MECH_STENCIL;
             for (int Jn = 0; Jn < 8; Jn++) {
