@@ -67,6 +67,8 @@ import time
 
 import numpy as np
 
+from wp_lib import load_json  # the coupled study's shared helpers (tools/wp_lib.py)
+
 SCENE_INI = "scenes/bundle_electrical.ini"
 SCENES = {  # name -> (extra --set overrides, description)
     "default": ([], "bundle_electrical.ini as is (mechanics off, intact membrane)"),
@@ -178,14 +180,6 @@ def sets_of(scene, c):
 def paths(work, scene, c):
     d = os.path.join(work, scene)
     return os.path.join(d, case_id(c) + ".h5"), os.path.join(d, case_id(c) + ".json")
-
-
-def load_json(p):
-    try:
-        with open(p, encoding="utf-8") as f:
-            return json.load(f)
-    except (OSError, ValueError):
-        return None
 
 
 def run_once(args, scene, c):
