@@ -11,7 +11,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "nervesim/cable.h"
+#include "nervesim/kernels/cable_diffusion.h"
 
 #define CABLE_BLK 2048 /* nodes per block: long runs per stream; buffers fit L1/L2 */
 #define CABLE_PAR_MIN 8192 /* nodes: below this one thread is faster than waking the team */

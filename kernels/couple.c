@@ -1,7 +1,7 @@
 /* Coupling kernels: piezo eigenstrain of the cut cells and the re-solve trigger. Serial in
  * patch order: a cell may be cut by two fibres, so accumulation order must be fixed, and the
  * cost (one pass over the patches) is small next to a mechanics solve. */
-#include "nervesim/couple.h"
+#include "nervesim/kernels/couple.h"
 
 #include <math.h>
 

@@ -31,7 +31,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "nervesim/mech.h"
+#include "nervesim/kernels/mech_hex8.h"
 
 /* sqrt of non-negative arguments only: no errno path, so the loops vectorise. */
 #pragma GCC optimize("no-math-errno")

@@ -5,7 +5,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "nervesim/mech.h"
+#include "nervesim/kernels/mech_hex8.h"
 
 static void inv3(const double *A, double *Ai, double *det) {
   double C[9];

@@ -12,70 +12,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "nervesim/mech.h"
-
-void mech_material_default(MechMaterial *m) {
-  memset(m, 0, sizeof *m);
-  m->E_Pa = 1e9;
-  m->nu = 0.49;
-  m->density_kg_m3 = 1000.0;
-  m->npts = 2;
-  m->sy_Pa[0] = 0.21e9;
-  m->ep[0] = 0.0;
-  m->sy_Pa[1] = 0.65e9;
-  m->ep[1] = 0.65;
-}
-
-int mech_material_set_total_strain_table(MechMaterial *m, int n, const double *eps_total,
-                                         const double *sigma_Pa) {
-  if (n < 1 || n > MECH_MAXPTS || !(m->E_Pa > 0)) return NS_ERR_INPUT;
-  int k = 0;
-  for (int i = 0; i < n; i++) {
-    double ep = eps_total[i] - sigma_Pa[i] / m->E_Pa;
-    if (ep < 1e-12) ep = 0.0;  /* on the elastic line */
-    if (i > 0 && sigma_Pa[i] < sigma_Pa[i - 1]) return NS_ERR_INPUT;
-    if (k > 0 && ep <= m->ep[k - 1] + 1e-12) {  /* no plastic strain gained: raise the yield */
-      m->sy_Pa[k - 1] = sigma_Pa[i];
-      continue;
-    }
-    m->sy_Pa[k] = sigma_Pa[i];
-    m->ep[k] = ep;
-    k++;
-  }
-  if (m->ep[0] != 0.0) {  /* curve starts with plastic strain: prepend its first stress at 0 */
-    if (k >= MECH_MAXPTS) return NS_ERR_INPUT;
-    memmove(m->sy_Pa + 1, m->sy_Pa, (size_t)k * sizeof(double));
-    memmove(m->ep + 1, m->ep, (size_t)k * sizeof(double));
-    m->ep[0] = 0.0;
-    k++;
-  }
-  m->npts = k;
-  return NS_OK;
-}
-
-int mech_matk_from_material(MechMatK *k, const MechMaterial *m) {
-  memset(k, 0, sizeof *k);
-  if (!(m->E_Pa > 0) || !(m->nu > -1.0 && m->nu < 0.5) || m->npts < 0 || m->npts > MECH_MAXPTS)
-    return NS_ERR_INPUT;
-  k->lam = m->E_Pa * m->nu / ((1.0 + m->nu) * (1.0 - 2.0 * m->nu));
-  k->mu = m->E_Pa / (2.0 * (1.0 + m->nu));
-  k->rho = m->density_kg_m3;
-  if (m->npts == 0) {
-    k->sy0 = INFINITY;
-    return NS_OK;
-  }
-  if (m->ep[0] != 0.0 || !(m->sy_Pa[0] > 0)) return NS_ERR_INPUT;
-  k->sy0 = m->sy_Pa[0];
-  k->nseg = m->npts - 1;
-  for (int s = 0; s < k->nseg; s++) {
-    k->ep[s] = m->ep[s];
-    k->dep[s] = m->ep[s + 1] - m->ep[s];
-    if (!(k->dep[s] > 0)) return NS_ERR_INPUT;
-    k->H[s] = (m->sy_Pa[s + 1] - m->sy_Pa[s]) / k->dep[s];
-    if (!(3.0 * k->mu + k->H[s] > 0)) return NS_ERR_INPUT;  /* return must stay monotone */
-  }
-  return NS_OK;
-}
+#include "nervesim/kernels/mech_material.h"
 
 double mech_hardening_sy(const MechMatK *m, double ep) {
   double sy = m->sy0;

@@ -15,7 +15,7 @@
  * rlo[I] <= i < rhi[I]. */
 #include <stddef.h>
 
-#include "nervesim/mech.h"
+#include "nervesim/kernels/mech_mg.h"
 
 void mech_mg_prolong_axis(ptrdiff_t nouter, int nf, int nc, ptrdiff_t ninner,
                           const int *restrict pl, const double *restrict pw,

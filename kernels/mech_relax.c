@@ -12,7 +12,7 @@
  * Reductions go through fixed blocks summed in order: bit-identical for any thread count. */
 #include <math.h>
 
-#include "nervesim/mech.h"
+#include "nervesim/kernels/mech_relax.h"
 
 ptrdiff_t mech_relax_nblocks(ptrdiff_t n) { return (n + MECH_RBLOCK - 1) / MECH_RBLOCK; }
 

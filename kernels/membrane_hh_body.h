@@ -9,7 +9,7 @@
 #include <float.h>
 #include <math.h>
 
-#include "nervesim/membrane.h"
+#include "nervesim/kernels/membrane_hh.h"
 
 #define MHH_CAT2(a, b) a##b
 #define MHH_CAT(a, b) MHH_CAT2(a, b)

@@ -11,7 +11,7 @@ void mech_params_default(MechParams *p) {
   memset(p, 0, sizeof *p);
   p->mode = MECH_QUASISTATIC;
   p->formulation = MECH_FORM_JAUMANN;
-  for (int r = 0; r < MECH_NREGION; r++) mech_material_default(&p->mat[r]);
+  for (int r = 0; r < NS_NREGION; r++) mech_material_default(&p->mat[r]);
   p->load.on_s = 2e-3;
   p->load.off_s = 67e-3;
   p->load.release = MECH_RELEASE_FORCE;
@@ -48,7 +48,7 @@ int mech_create(MechState *st, const Grid *g, const MechParams *p, const uint8_t
   memset(st, 0, sizeof *st);
   st->g = g;
   st->p = *p;
-  for (int r = 0; r < MECH_NREGION; r++)
+  for (int r = 0; r < NS_NREGION; r++)
     if (mech_matk_from_material(&st->matk[r], &p->mat[r]) != NS_OK) {
       snprintf(st->errmsg, sizeof st->errmsg, "mech: bad material for region %d", r);
       return NS_ERR_INPUT;
@@ -86,14 +86,14 @@ int mech_create(MechState *st, const Grid *g, const MechParams *p, const uint8_t
   }
   if (region) memcpy(st->region, region, (size_t)st->ncell);
   for (ptrdiff_t c = 0; c < st->ncell; c++)
-    if (st->region[c] >= MECH_NREGION) {
+    if (st->region[c] >= NS_NREGION) {
       snprintf(st->errmsg, sizeof st->errmsg, "mech: region id %d out of range at cell %td",
                st->region[c], c);
       mech_destroy(st);
       return NS_ERR_INPUT;
     }
   st->uniform = 1;  /* identical materials: kernels skip the per-cell lookup */
-  for (int r = 1; r < MECH_NREGION; r++)
+  for (int r = 1; r < NS_NREGION; r++)
     if (memcmp(&st->matk[r], &st->matk[0], sizeof(MechMatK))) st->uniform = 0;
   for (ptrdiff_t c = 0; c < st->ncell; c++) {  /* elastic b_e starts at I */
     for (int q = 0; q < 3; q++) st->be_n[q * st->cs + c] = st->be[q * st->cs + c] = 1.0;
@@ -614,7 +614,7 @@ static int elastic_step(MechState *st, double lam_to, double t_to, double lam_al
       rate = fabs(st->p.load.end_displacement_m) / (st->g->zn[st->g->nz] - st->g->zn[0]);
     } else if (st->p.load.pressure_Pa != 0.0) {
       double Emin = INFINITY, numax = 0;
-      for (int r = 0; r < MECH_NREGION; r++) {
+      for (int r = 0; r < NS_NREGION; r++) {
         const MechMatK *m = &st->matk[r];
         Emin = fmin(Emin, m->mu * (3 * m->lam + 2 * m->mu) / (m->lam + m->mu));
         numax = fmax(numax, 0.5 * m->lam / (m->lam + m->mu));
@@ -628,9 +628,9 @@ static int elastic_step(MechState *st, double lam_to, double t_to, double lam_al
     t_to = lam_all != lam0 ? st->time_s + (t_all - st->time_s) * (lam_to - lam0) / (lam_all - lam0)
                            : t_all;
   }
-  MechMatK saved[MECH_NREGION];
+  MechMatK saved[NS_NREGION];
   memcpy(saved, st->matk, sizeof saved);
-  for (int r = 0; r < MECH_NREGION; r++) st->matk[r].sy0 = INFINITY, st->matk[r].nseg = 0;
+  for (int r = 0; r < NS_NREGION; r++) st->matk[r].sy0 = INFINITY, st->matk[r].nseg = 0;
   long its = 0, cyc = 0;
   int rc = solve_increment(st, lam_to, t_to, &its, &cyc, 0, 1);
   memcpy(st->matk, saved, sizeof saved);

@@ -9,7 +9,7 @@
 #include <string.h>
 
 #include "nervesim/common.h"
-#include "nervesim/couple.h"
+#include "nervesim/kernels/couple.h"
 #include "sim_electric.h"
 #include "sim_mech.h"
 #include "sim_probes.h"

@@ -84,7 +84,7 @@ int mechs_params(MechParams *p, const Scene *s, const Geometry *g, NsError *err)
   p->mode = s->mechanics.mode ? MECH_DYNAMIC : MECH_QUASISTATIC;
   p->formulation = s->mechanics.formulation ? MECH_FORM_LOG : MECH_FORM_JAUMANN;
   p->load.release = s->mechanics.release ? MECH_RELEASE_DISPLACEMENT : MECH_RELEASE_FORCE;
-  for (int r = 0; r < MECH_NREGION && !rc; r++) material_from_scene(&p->mat[r], s, r, err, &rc);
+  for (int r = 0; r < NS_NREGION && !rc; r++) material_from_scene(&p->mat[r], s, r, err, &rc);
   p->load.on_s = s->load.on_ms * 1e-3;
   p->load.off_s = s->load.off_ms * 1e-3;
   p->load.ramp_s = s->load.ramp_ms * 1e-3;

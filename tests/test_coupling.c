@@ -9,7 +9,7 @@
 
 #include "../src/sim.h"
 #include "nervesim/common.h"
-#include "nervesim/couple.h"
+#include "nervesim/kernels/couple.h"
 #include "nervesim/io.h"
 #include "nervesim/output.h"
 

@@ -22,7 +22,7 @@ static uint8_t *fibres(const Grid *g, double R) {
     const double x = 0.5 * (g->xn[i] + g->xn[i + 1]), y = 0.5 * (g->yn[j] + g->yn[j + 1]);
     for (int q = 0; q < 4; q++) {
       const double cx = (0.25 + 0.5 * (q & 1)) * Lx, cy = (0.25 + 0.5 * (q >> 1)) * Ly;
-      if ((x - cx) * (x - cx) + (y - cy) * (y - cy) < R * R) reg[c] = MECH_REGION_ICM;
+      if ((x - cx) * (x - cx) + (y - cy) * (y - cy) < R * R) reg[c] = NS_REGION_ICM;
     }
   }
   return reg;
@@ -41,8 +41,8 @@ static void run(int load, MechQsSolver solver, Result *out) {
   MechParams p;
   mech_params_default(&p);
   p.qs_solver = solver;
-  p.mat[MECH_REGION_ICM].E_Pa = 0.3e9;
-  p.mat[MECH_REGION_ICM].nu = 0.45;
+  p.mat[NS_REGION_ICM].E_Pa = 0.3e9;
+  p.mat[NS_REGION_ICM].nu = 0.45;
   const double L = 8e-6;
   p.load.on_s = 1e-3, p.load.off_s = 2e-3;
   if (load == 0) p.load.stretch = 1, p.load.end_displacement_m = 0.05 * L;

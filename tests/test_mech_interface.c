@@ -54,7 +54,7 @@
 
 #include <cmocka.h>
 
-#include "nervesim/couple.h"
+#include "nervesim/kernels/couple.h"
 #include "test_mech_util.h"
 
 static int verify(void) { return getenv("NS_VERIFY") != NULL; }
@@ -225,7 +225,7 @@ static void pm_solve(PmRun *r, const PmCase *c) {
   assert_int_equal(grid_create(&r->f.g, nx, x, ny, y, nz, z), NS_OK);
   MechParams p;
   mech_params_default(&p);
-  for (int m = 0; m < MECH_NREGION; m++) p.mat[m].nu = c->nu, p.mat[m].npts = 0; /* elastic */
+  for (int m = 0; m < NS_NREGION; m++) p.mat[m].nu = c->nu, p.mat[m].npts = 0; /* elastic */
   if (c->tol > 0) p.qs_tol_force = c->tol;
   if (c->hg > 0) p.hourglass_coef = c->hg;
   if (c->max_iter > 0) p.qs_max_iter = c->max_iter;

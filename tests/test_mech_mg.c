@@ -28,7 +28,7 @@ static Run run_nu(int nx, int nz, MechQsSolver solver, int stretch, double tol, 
                   int from_rest) {
   MechParams p;
   mech_params_default(&p);
-  for (int m = 0; m < MECH_NREGION; m++) p.mat[m].nu = nu;
+  for (int m = 0; m < NS_NREGION; m++) p.mat[m].nu = nu;
   p.qs_solver = solver;
   p.qs_tol_force = tol;
   p.load.on_s = 0;

@@ -16,7 +16,6 @@
 #include <stdint.h>
 
 #include "nervesim/io.h"
-#include "nervesim/mech.h"
 #include "nervesim/scene.h"
 
 #define CKPT_FORMAT "nervesim-checkpoint-1"
@@ -45,7 +44,7 @@ typedef struct {
 
 /* One pass over a checkpoint file, writing or reading. The first failure is kept in err (it
  * names the file and the field) and later calls do nothing. */
-typedef struct {
+typedef struct CkptIO {
   hid_t file;
   int write;
   const char *path;
@@ -58,8 +57,6 @@ int ckpt_table(CkptIO *io, const char *group, const CkptField *t, size_t n);
 /* Writing: store the checksum. Reading: compare it. */
 int ckpt_finish(CkptIO *io);
 
-/* MechState's table (src/mech_ckpt.c): kept beside the mechanics so it grows with it. */
-int mech_state_io(MechState *st, CkptIO *io, const char *group);
 
 /* ---- the checkpoint file ---------------------------------------------------------------- */
 /* OUT.h5 -> OUT.ckpt.h5 (other names get .ckpt.h5 appended). */

@@ -26,6 +26,9 @@ typedef enum {
   NS_INTERRUPTED = 6   /* stopped on request (SIGINT/SIGTERM); the state was checkpointed */
 } NsStatus;
 
+/* Region of a grid cell (Geometry.region, the mechanics' material index). */
+typedef enum { NS_REGION_ECM = 0, NS_REGION_ICM = 1, NS_REGION_MYELIN = 2, NS_NREGION = 3 } NsRegion;
+
 /* An error message that names the file, key, value or place and what was expected. */
 #define NS_ERR_MAX 1024
 typedef struct {

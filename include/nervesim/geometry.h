@@ -8,7 +8,6 @@
 #include "nervesim/grid.h"
 #include "nervesim/scene.h"
 
-enum { NS_REGION_ECM = 0, NS_REGION_ICM = 1, NS_REGION_MYELIN = 2 };
 
 typedef struct {
   int nfibre;

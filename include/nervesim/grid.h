@@ -5,6 +5,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "nervesim/kernels/grid_index.h"
+
 typedef struct {
   int nx, ny, nz;          /* cells per axis */
   ptrdiff_t ncell, nnode;  /* nx*ny*nz and (nx+1)*(ny+1)*(nz+1) */
@@ -12,14 +14,6 @@ typedef struct {
   double *hx, *hy, *hz;    /* cell widths, lengths nx, ny, nz (m) */
   int uniform;             /* 1 when every axis has constant spacing */
 } Grid;
-
-/* The one index helper: x fastest, then y, then z. */
-static inline ptrdiff_t grid_cell_index(int nx, int ny, int i, int j, int k) {
-  return (ptrdiff_t)i + (ptrdiff_t)nx * ((ptrdiff_t)j + (ptrdiff_t)ny * k);
-}
-static inline ptrdiff_t grid_node_index(int nx, int ny, int i, int j, int k) {
-  return grid_cell_index(nx + 1, ny + 1, i, j, k);
-}
 
 /* Build a grid from node coordinates per axis (copied). Returns 0 on success. */
 int grid_create(Grid *g, int nx, const double *xn, int ny, const double *yn, int nz,

@@ -7,7 +7,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "nervesim/scene.h"
+#include "nervesim/common.h"
 
 typedef struct {
   hid_t file;

@@ -39,14 +39,14 @@
 
 #include "nervesim/common.h"
 #include "nervesim/grid.h"
+#include "nervesim/kernels/mech_hex8.h"
+#include "nervesim/kernels/mech_material.h"
+#include "nervesim/kernels/mech_mg.h"
+#include "nervesim/kernels/mech_relax.h"
 
-#define MECH_NREGION 3 /* region ids per cell: ECM = 0, ICM = 1, myelin = 2 */
-#define MECH_MAXPTS 16 /* hardening table points */
 #define MECH_BC_DRIVEN 8u /* bc bit: uz prescribed by the end-displacement load */
 
-enum { MECH_REGION_ECM = 0, MECH_REGION_ICM = 1, MECH_REGION_MYELIN = 2 };
 typedef enum { MECH_QUASISTATIC = 0, MECH_DYNAMIC = 1 } MechMode;
-typedef enum { MECH_FORM_JAUMANN = 0, MECH_FORM_LOG = 1 } MechFormulation;
 typedef enum { MECH_RELEASE_FORCE = 0, MECH_RELEASE_DISPLACEMENT = 1 } MechRelease;
 /* Quasi-static solver: plain damped relaxation, or FAS multigrid with the relaxation sweep as
  * the smoother (src/mech_mg.c; experimental: converges, falls back to relaxation if it does not,
@@ -80,140 +80,8 @@ void mech_material_default(MechMaterial *m);
 int mech_material_set_total_strain_table(MechMaterial *m, int n, const double *eps_total,
                                          const double *sigma_Pa);
 
-/* Kernel form of a material: Lame constants and the hardening segments. */
-typedef struct {
-  double lam, mu, rho;
-  int nseg;                   /* number of finite segments (npts - 1); flat after */
-  double sy0;                 /* initial yield stress (Pa); +inf when elastic */
-  double ep[MECH_MAXPTS];     /* segment start points */
-  double dep[MECH_MAXPTS];    /* segment lengths */
-  double H[MECH_MAXPTS];      /* segment slopes (Pa) */
-} MechMatK;
+/* Kernel form (Lame constants, hardening segments) of a material. */
 int mech_matk_from_material(MechMatK *k, const MechMaterial *m);
-
-/* ---- material point kernels (kernels/mech_material.c) --------------------------------- */
-double mech_hardening_sy(const MechMatK *m, double ep);
-/* Exact plastic multiplier for J2 with piecewise-linear hardening: the dep >= 0 with
- * q_tr - 3 mu dep = sigma_y(ep_n + dep) (0 when q_tr <= sigma_y(ep_n)). */
-double mech_hardening_return(const MechMatK *m, double q_tr, double ep_n);
-/* Radial return of n trial stresses (6 SoA arrays xx yy zz yz xz xy, updated in place).
- * reg may be NULL (all region 0). Writes dep[i] and sy[i] (yield stress after). Returns the
- * number of points that yielded. */
-ptrdiff_t mech_material_return_batch(int n, const MechMatK *mat, const uint8_t *reg,
-                                     const double *ep_n, double *const s[6], double *dep,
-                                     double *sy);
-/* Exponential-map return for one point (MECH_FORM_LOG): f = F_{n+1} F_n^{-1} (row-major 3x3),
- * be_n the committed elastic left Cauchy-Green tensor (6), deig the eigenstrain increment (6,
- * or NULL). Outputs be (6), Kirchhoff stress tau (6), dep. */
-void mech_material_log_point(const MechMatK *m, const double f[9], const double be_n[6],
-                             double ep_n, const double *deig, double be[6], double tau[6],
-                             double *dep);
-/* Symmetric 3x3 eigen-decomposition by cyclic Jacobi: a (6, xx yy zz yz xz xy) ->
- * eigenvalues w[3] and column eigenvectors V (row-major 3x3). */
-void mech_sym3_eig(const double a[6], double w[3], double V[9]);
-double mech_von_mises(const double s[6]);
-
-/* ---- element kernels (kernels/mech_hex8.c) --------------------------------------------- */
-/* MECH_K_ELASTIC: accept the elastic trial stress (no return mapping; Jaumann path only). */
-enum { MECH_K_STATE = 1, MECH_K_ENERGY = 2, MECH_K_DT = 4, MECH_K_ELASTIC = 8 };
-#define MECH_KSUM 8 /* doubles per z-layer in MechHexArgs.layer_sums */
-
-typedef struct {
-  int nx, ny, nz;
-  const double *hx, *hy, *hz;   /* reference cell widths per axis (m) */
-  ptrdiff_t ns, cs;             /* component strides of node (3) and cell (6) vectors */
-  const double *u, *u_n;        /* displacement now / at the committed state (3 x ns) */
-  const double *sig_n, *ep_n;   /* committed Cauchy stress (6 x cs) and eq. plastic strain */
-  const double *eig, *eig_n;    /* eigenstrain now / committed (6 x cs); NULL = none */
-  const double *be_n;           /* MECH_FORM_LOG: committed elastic b_e (6 x cs) */
-  const double *q_n;            /* dynamic: committed bulk-viscous pressure (Pa) or NULL */
-  const double *rho_cell;       /* dynamic: per-cell (mass-scaled) density or NULL */
-  const uint8_t *region;        /* per cell, NULL = all 0 */
-  const MechMatK *mat;          /* MECH_NREGION entries */
-  const double *lam_cell, *mu_cell; /* per-cell Lame moduli overriding mat (multigrid coarse
-                                       levels: volume averages), NULL = from mat */
-  double hg_kappa;              /* FB stiffness hourglass coefficient */
-  int formulation;              /* MechFormulation */
-  int flags;                    /* MECH_K_* */
-  double dt, bv_lin, bv_quad;   /* dynamic step (s), bulk viscosity (0 = off) */
-  double *r;                    /* out: minus internal+hourglass force (3 x ns) */
-  double *sig, *ep, *be, *q;    /* out with MECH_K_STATE (be only in LOG mode, q may be NULL) */
-  double *layer_sums;           /* scratch: nz * MECH_KSUM */
-} MechHexArgs;
-
-typedef struct {
-  double w_stress;   /* V0/2 (P_n + P):(F - F_n) summed (J) */
-  double w_plastic;  /* plastic dissipation of the increment (J) */
-  double w_visc;     /* bulk-viscous work of the increment (J) */
-  double e_hg;       /* hourglass energy of the current state (J) */
-  double e_elastic;  /* 1/2 sigma : C^-1 : sigma V of the new state (J) */
-  double dt_min;     /* smallest element stable step (s), MECH_K_DT */
-  ptrdiff_t dt_cell; /* its cell */
-  ptrdiff_t nplastic;
-} MechHexSums;
-
-/* Optimised kernel (row chunks, SIMD, z-layer two-colour assembly: bit-identical for any
- * thread count). Returns NS_OK, or NS_ERR_NUMERIC if a cell inverted (J <= 0). */
-int mech_hex8_forces(const MechHexArgs *a, MechHexSums *out);
-/* Reference: scalar, one element at a time, explicit shape-function gradients. */
-int mech_hex8_forces_ref(const MechHexArgs *a, MechHexSums *out);
-/* Gershgorin bound per node: diag[n] = sum over cells of max_a sum_{J,b} |K_e(Ia,Jb)| for the
- * current one-point element stiffness (material with elastic moduli, geometric with sig_n,
- * hourglass). Uses u, sig_n, region, mat, hg_kappa. */
-int mech_hex8_gershgorin(const MechHexArgs *a, double *diag);
-/* Assembled one-point tangent (the same element stiffness, signed) as a 27-point stencil of 3x3
- * blocks per node: K[n*MECH_STENCIL + o*9 + 3a + b] couples (n, a) with (n + offset o, b),
- * o = (dx+1) + 3(dy+1) + 9(dz+1). NS_ERR_NUMERIC if a cell is inverted. */
-#define MECH_STENCIL 243
-int mech_hex8_stencil(const MechHexArgs *a, double *K);
-
-/* ---- node update sweep (kernels/mech_relax.c) ------------------------------------------ */
-#define MECH_RSUM 5
-#define MECH_RBLOCK 4096
-typedef struct {
-  ptrdiff_t n, ns;          /* nodes (any grid level), component stride */
-  const double *minv;       /* inverse nodal mass */
-  const uint8_t *mask;      /* bit c set: component c constrained (not updated, v = 0) */
-  double *r;                /* residual (force) at u (3 x ns) */
-  double *rprev;            /* previous residual, NULL = no damping estimate; overwritten by r */
-  double *v, *u;            /* velocity at n-1/2 -> n+1/2, displacement n -> n+1 */
-  double *u_save;           /* if set: receives u_n before the update */
-  double alpha, beta;       /* v = alpha v + beta minv r */
-  double dt_u;              /* u += dt_u v */
-  double h_mid;             /* v_n = v + h_mid minv r for the integer-step kinetic energy */
-  double *partials;         /* scratch: mech_relax_nblocks(n) * MECH_RSUM */
-} MechRelaxArgs;
-typedef struct {
-  double rr;   /* sum r^2 over free components */
-  double vdr;  /* sum v_old . (r - rprev) (free) */
-  double mvv;  /* sum m v_old^2 (free) */
-  double ke;   /* 1/2 sum m v_new^2 (free) */
-  double ke_mid; /* 1/2 sum m (v_old + h_mid minv r)^2 (free) */
-} MechRelaxSums;
-ptrdiff_t mech_relax_nblocks(ptrdiff_t n);
-int mech_relax_update(const MechRelaxArgs *a, MechRelaxSums *s);
-
-/* ---- multigrid transfers (kernels/mech_mg.c), one axis of a [outer][axis][inner] array ---- */
-void mech_mg_prolong_axis(ptrdiff_t nouter, int nf, int nc, ptrdiff_t ninner, const int *pl,
-                          const double *pw, const double *in, double *out);
-void mech_mg_restrict_axis(ptrdiff_t nouter, int nf, int nc, ptrdiff_t ninner, const int *pl,
-                           const double *pw, const int *rlo, const int *rhi, const double *in,
-                           double *out);
-void mech_mg_inject(int cnx1, int cny1, int cnz1, int fnx1, int fny1, const int *fx,
-                    const int *fy, const int *fz, const double *in, double *out);
-/* Stencils (MECH_STENCIL per node, node counts n1[3], x fastest): Galerkin coarsening of one
- * axis d, Kout = P_d^T Kin P_d, with the 1-D prolongation tables of that axis (nc coarse nodes);
- * y = K x (components at stride ns); zeroing the rows and columns of constrained components;
- * the inverse 3x3 diagonal blocks (identity-decoupled constrained components, zeroed). */
-void mech_mg_galerkin_axis(int d, const int n1[3], int nc, const int *pl, const double *pw,
-                           const int *rlo, const int *rhi, const double *Kin, double *Kout);
-void mech_mg_stencil_apply(const int n1[3], ptrdiff_t ns, const double *K, const double *x,
-                           double *y);
-void mech_mg_stencil_mask(const int n1[3], const uint8_t *mask, double *K);
-void mech_mg_block_dinv(ptrdiff_t n, const double *K, const uint8_t *mask, double *dinv);
-/* Chebyshev / damped block-Jacobi step: v = alpha v + beta Dinv r, u += v (free components). */
-void mech_mg_cheb_update(ptrdiff_t n, ptrdiff_t ns, const double *dinv, const uint8_t *mask,
-                         const double *r, double *v, double *u, double alpha, double beta);
 
 /* ---- module (src/mech.c, src/mech_out.c) ----------------------------------------------- */
 typedef struct {
@@ -227,7 +95,7 @@ typedef struct {
 typedef struct {
   MechMode mode;
   MechFormulation formulation;
-  MechMaterial mat[MECH_NREGION]; /* same by default */
+  MechMaterial mat[NS_NREGION]; /* same by default */
   MechLoad load;
   double hourglass_coef;          /* FB kappa, default 0.05 */
   /* quasistatic (dynamic relaxation) */
@@ -294,7 +162,7 @@ typedef struct {
 typedef struct {
   const Grid *g;
   MechParams p;
-  MechMatK matk[MECH_NREGION];
+  MechMatK matk[NS_NREGION];
   ptrdiff_t nnode, ncell, ns, cs;
   /* node fields (3 x ns) */
   double *u, *v, *r, *rprev, *u_n, *u_nm1, *r_n, *fext, *fext_n, *cg_rold;
@@ -423,3 +291,7 @@ typedef struct {
 int mech_stable_step_report(MechState *st, double t_end_s, double ns_per_cell_step,
                             MechStepReport *rep);
 void mech_report_print(FILE *f, const MechStepReport *rep, MechMode mode);
+
+/* Write or read the evolving state as one checkpoint table group (src/mech_ckpt.c). */
+struct CkptIO;
+int mech_state_io(MechState *st, struct CkptIO *io, const char *group);

@@ -1,10 +1,12 @@
-/* nervesim coupling kernels between the membrane patches and the solid (DESIGN §2,
+/* nervesim kernel interface: coupling kernels (kernels/couple.c) between the membrane patches and the solid (DESIGN §2,
  * physics.md d2): the piezoelectric thickness change of each patch as an eigenstrain of its
  * cut cell, and the membrane strains the channels see. */
 #pragma once
 
 #include <stddef.h>
 #include <stdint.h>
+
+#include "nervesim/common.h"
 
 /* Piezo eigenstrain. Patch p (area A_p, unit normal n_p in the x-y plane, active weight w_p =
  * its node fraction in myelinated fibres, 1 otherwise) thins by dt_p = -kappa (V_p - Vrest_p)
