@@ -472,7 +472,7 @@ int scene_validate(const Scene *s, NsError *err) {
     return -1;
   }
   const NsList *hs = &s->material.hardening_stress_GPa, *he = &s->material.hardening_strain;
-  if (s->material.hardening != 2 && (hs->n < 1 || hs->n != he->n || hs->n > 16)) {
+  if (s->material.hardening != NS_HARDENING_ELASTIC && (hs->n < 1 || hs->n != he->n || hs->n > 16)) {
     ns_err(err, "%s[material] hardening_stress_GPa and hardening_strain need the same number "
             "of points (1 to 16; got %d and %d)", w, hs->n, he->n);
     return -1;
@@ -490,8 +490,9 @@ int scene_validate(const Scene *s, NsError *err) {
     ns_err(err, "%s[material] region_nu needs 3 values (ECM, ICM, myelin)", w);
     return -1;
   }
-  /* cable.method: auto|explicit|rkl2|implicit|cn|trbdf2 = 0..5 (CableMethod) */
-  if (s->numerics.current_coupling == NS_COUPLING_LINEARIZED && s->cable.method < 3) {
+  int implicit_cable = s->cable.method == NS_CABLE_IMPLICIT || s->cable.method == NS_CABLE_CN ||
+                       s->cable.method == NS_CABLE_TRBDF2;
+  if (s->numerics.current_coupling == NS_COUPLING_LINEARIZED && !implicit_cable) {
     ns_err(err, "%s[numerics] current_coupling = linearized needs [cable] method = implicit, "
             "cn or trbdf2 (an explicit or RKL2 cable step has no implicit system to linearise "
             "in)", w);

@@ -22,6 +22,22 @@ typedef enum { NS_LOAD_NONE = 0, NS_LOAD_PRESSURE = 1, NS_LOAD_STRETCH = 2 } NsL
 /* AUTO: linearized where the cable step is implicit (implicit, cn), else explicit. */
 typedef enum { NS_COUPLING_EXPLICIT = 0, NS_COUPLING_LINEARIZED = 1, NS_COUPLING_AUTO = 2 } NsCurrentCoupling;
 
+/* The stored value of every other enum key: the index of its choice in the schema's "a|b|c"
+ * string (scene_keys.c). The drivers map these to the modules' own enums through tables;
+ * tests/test_scene.c checks every choice name against its constant here. */
+typedef enum { NS_ENDS_SEALED = 0, NS_ENDS_CLAMPED = 1 } NsCableEnds;
+typedef enum {
+  NS_CABLE_AUTO = 0, NS_CABLE_EXPLICIT = 1, NS_CABLE_RKL2 = 2, NS_CABLE_IMPLICIT = 3,
+  NS_CABLE_CN = 4, NS_CABLE_TRBDF2 = 5
+} NsCableMethod;
+typedef enum { NS_STIM_GAUSSIAN = 0, NS_STIM_POINT = 1 } NsStimKind;
+typedef enum { NS_MECH_QUASISTATIC = 0, NS_MECH_DYNAMIC = 1 } NsMechMode;
+typedef enum { NS_FORM_JAUMANN = 0, NS_FORM_LOG = 1 } NsFormulation;
+typedef enum { NS_RELEASE_FORCE = 0, NS_RELEASE_DISPLACEMENT = 1 } NsRelease;
+typedef enum { NS_SOLVER_RELAX = 0, NS_SOLVER_FAS = 1, NS_SOLVER_CG = 2 } NsMechSolver;
+typedef enum { NS_HARDENING_ABAQUS = 0, NS_HARDENING_LITERAL = 1, NS_HARDENING_ELASTIC = 2 } NsHardening;
+typedef enum { NS_GATES_RL = 0, NS_GATES_FE = 1, NS_GATES_RL2 = 2 } NsGateScheme;
+
 /* Values as the user wrote them (units in the key names). The derived SI geometry lives in
  * Bundle (geometry.h); presets such as size = big are applied there, not here. */
 typedef struct {
@@ -67,12 +83,12 @@ typedef struct {
     int ends;     /* NsCableEnds */
     int ephaptic;
     double rho_e_ohm_cm;
-    int method;   /* auto|explicit|rkl2 */
+    int method;   /* NsCableMethod */
     int rkl2_stages;
   } cable;
   struct {
     int enabled;
-    int kind;     /* gaussian|point */
+    int kind;     /* NsStimKind */
     int fibre;    /* 1-based */
     double centre_fraction, width_fraction, amplitude_uA_cm2;
     NsList start_ms;
@@ -81,10 +97,10 @@ typedef struct {
   } stimulus;
   struct {
     int enabled;
-    int mode;        /* quasistatic|dynamic */
-    int formulation; /* jaumann|log */
-    int release;     /* force|displacement */
-    int solver;      /* relax|fas|cg, the MechQsSolver order */
+    int mode;        /* NsMechMode */
+    int formulation; /* NsFormulation */
+    int release;     /* NsRelease */
+    int solver;      /* NsMechSolver */
     double elastic_increment, elastic_strain;
     int cg_coarse;
     double hourglass, max_increment, tol_force, tol_energy, mass_safety, eig_tol;
@@ -95,7 +111,7 @@ typedef struct {
   } mechanics;
   struct {
     double E_GPa, nu, density_kg_m3;
-    int hardening;   /* abaqus|literal|elastic */
+    int hardening;   /* NsHardening */
     NsList hardening_stress_GPa, hardening_strain;
     NsList region_E_GPa, region_nu; /* ECM, ICM, myelin; empty = E_GPa, nu everywhere */
   } material;
@@ -105,7 +121,7 @@ typedef struct {
   } coupling;
   struct {
     double dt_us;
-    int gate_scheme; /* rl|fe|rl2 */
+    int gate_scheme; /* NsGateScheme */
     int fast_kernels;
     int current_coupling; /* explicit|linearized|auto (NS_COUPLING_*) */
     double settle_ms;     /* unstimulated, uncoupled relaxation to rest before t = 0 */
