@@ -58,7 +58,7 @@ endif
 # each has a strict twin checked against it in the tests.
 FASTMATH = -ffast-math -fno-finite-math-only
 
-LIB_SRC  := $(filter-out src/main.c,$(wildcard src/*.c)) $(wildcard kernels/*.c)
+LIB_SRC  := $(filter-out src/main.c,$(wildcard src/*.c src/*/*.c)) $(wildcard kernels/*.c)
 LIB_OBJ  := $(patsubst %.c,$(BUILD)/%.o,$(LIB_SRC))
 LIB      := $(BUILD)/libnervesim.a
 BIN      := $(BUILD)/nervesim

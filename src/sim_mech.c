@@ -34,6 +34,12 @@ struct Mechs {
 
 MechState *mechs_state(Mechs *m) { return &m->st; }
 
+void mechs_set_eigenstrain(Mechs *m, const double *eig, ptrdiff_t cs) {
+  MechState *st = &m->st;
+  for (int q = 0; q < 6; q++)
+    memcpy(st->eig + q * st->cs, eig + q * cs, (size_t)st->ncell * sizeof(double));
+}
+
 /* The solid (mech_state_io) plus the driver's patch samples, flags, probe buffers and
  * per-fibre summary extremes; probe and patch maps are rebuilt from the geometry. */
 int mechs_state_io(Mechs *m, CkptIO *io) {

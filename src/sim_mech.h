@@ -25,6 +25,9 @@ int mechs_write(const Mechs *m, hid_t out);
 int mechs_snapshot(const Mechs *m, hid_t out, int index);
 void mechs_summary(const Mechs *m, NsSummary *sum);
 MechState *mechs_state(Mechs *m);
+/* The eigenstrain the next solve sees (6 components xx yy zz yz xz xy, component q of cell c
+ * at eig[q cs + c], cs >= grid ncell): copied in; a solve follows when it changed. */
+void mechs_set_eigenstrain(Mechs *m, const double *eig, ptrdiff_t cs);
 /* Write or read the evolving state (checkpoint tables under /state/mechs and /state/mech). */
 int mechs_state_io(Mechs *m, CkptIO *io);
 /* Per-patch membrane strains for the coupling: areal (the law's measure) and plastic; copies
