@@ -22,17 +22,19 @@ else
   BUILD ?= build
 endif
 
-# Library flags: pkg-config first, Debian paths as a fallback, a clear message if missing.
+# Library flags from pkg-config, a clear message if missing. They are looked up when a recipe
+# first needs them, not when make reads this file, so that `make deps run` on a machine
+# without the libraries builds with the flags of the packages `deps` has just installed.
 PKGS := hdf5-serial gsl inih
 define pkg_flags
 $(if $(shell pkg-config --exists $(1) 2>/dev/null && echo y),$(shell pkg-config --$(2) $(1)),)
 endef
-MISSING := $(foreach p,$(PKGS) cmocka,$(if $(shell pkg-config --exists $(p) 2>/dev/null && echo y),,$(p)))
+PKG_CPPFLAGS = $(eval PKG_CPPFLAGS := $(foreach p,$(PKGS) cmocka,$(call pkg_flags,$(p),cflags)))$(PKG_CPPFLAGS)
+PKG_LIBS = $(eval PKG_LIBS := $(foreach p,$(PKGS),$(call pkg_flags,$(p),libs)))$(PKG_LIBS)
+TEST_LIBS = $(eval TEST_LIBS := $(call pkg_flags,cmocka,libs))$(TEST_LIBS)
 
-CPPFLAGS += -Iinclude $(foreach p,$(PKGS),$(call pkg_flags,$(p),cflags)) -MMD -MP
-LDLIBS   += $(foreach p,$(PKGS),$(call pkg_flags,$(p),libs)) -lm
-TEST_LIBS = $(call pkg_flags,cmocka,libs)
-CPPFLAGS += $(call pkg_flags,cmocka,cflags)
+CPPFLAGS += -Iinclude $(PKG_CPPFLAGS) -MMD -MP
+LDLIBS   += $(PKG_LIBS) -lm
 
 CSTD    = -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE
 WARN    = -Wall -Wextra -Wshadow -Wno-unknown-pragmas
@@ -72,13 +74,13 @@ BENCH_BIN:= $(patsubst perf/%.c,$(BUILD)/perf/%,$(BENCH_SRC))
 
 all: depcheck $(BIN)
 
-depcheck:
-ifneq ($(strip $(MISSING)),)
-	@echo "nervesim: missing libraries (pkg-config): $(MISSING)"; \
-	 echo "  install them with: make deps   (or: sudo apt-get install -y $(DEBIAN_PKGS))"; exit 1
-endif
+# `make deps X`: every other goal waits for deps (also under -j).
+depcheck: $(if $(filter deps,$(MAKECMDGOALS)),deps)
+	@missing=""; for p in $(PKGS) cmocka; do pkg-config --exists $$p 2>/dev/null || missing="$$missing $$p"; done; \
+	 if [ -n "$$missing" ]; then echo "nervesim: missing libraries (pkg-config):$$missing"; \
+	 echo "  install them with: make deps   (as root, or: sudo apt-get install -y $(DEBIAN_PKGS))"; exit 1; fi
 
-$(BUILD)/%.o: %.c Makefile
+$(BUILD)/%.o: %.c Makefile | depcheck
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(CFLAGS) $(if $(filter %_fast.c,$<),$(FASTMATH)) -c $< -o $@
 
@@ -147,13 +149,16 @@ run: all
 	@mkdir -p out
 	$(BIN) run scenes/default.ini -o out/default.h5 --force
 	$(BIN) report out/default.h5
+	@# under sudo, give build/ and out/ back to the user who typed the command
+	@if [ -n "$${SUDO_UID:-}" ]; then chown -R "$$SUDO_UID:$${SUDO_GID:-$$SUDO_UID}" build out; fi
 
 DEBIAN_PKGS = build-essential pkg-config libhdf5-dev hdf5-tools libgsl-dev libinih-dev \
               libcmocka-dev python3-matplotlib python3-h5py python3-numpy
 deps:
-	@if [ "$$(id -u)" = 0 ]; then \
-	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(DEBIAN_PKGS); \
-	else echo "run as root, or: sudo apt-get install -y $(DEBIAN_PKGS)"; fi
+	@if [ "$$(id -u)" != 0 ]; then \
+	  echo "nervesim: make deps installs Debian packages and needs root: sudo make deps (then make run)"; \
+	  echo "  or: sudo apt-get install -y $(DEBIAN_PKGS)"; exit 1; fi
+	apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(DEBIAN_PKGS)
 
 # Coverage-guided fuzzing of the scene parser and geometry (clang + libFuzzer, ASan, UBSan).
 # Crashes land in build/fuzz/ and become tests/bad_scenes or tests/fuzz/corpus entries.
@@ -173,7 +178,7 @@ fuzz:
 # New inputs land in build/fuzz/cli_corpus; the ones that found bugs go to tests/fuzz/cli_corpus,
 # which tests/test_fuzz_replay.c replays in `make check`.
 FUZZ_CLI_SRC = tests/fuzz/fuzz_cli.c $(LIB_SRC)
-FUZZ_CLI_LIBS = $(foreach p,$(PKGS),$(call pkg_flags,$(p),libs)) -lm
+FUZZ_CLI_LIBS = $(PKG_LIBS) -lm
 fuzz-cli: depcheck
 	@mkdir -p build/fuzz/cli_corpus
 	clang -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -g -O1 -Wno-unknown-pragmas \
