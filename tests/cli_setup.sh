@@ -31,6 +31,7 @@ else no "missing libraries: $out"; fi
 
 # deps and a build in one invocation (io.c includes hdf5.h: it needs the HDF5 flags)
 if [ "$(id -u)" = 0 ]; then
+  rm -rf "$tmp/build"
   out=$(mk -j2 deps "$tmp/build/src/io.o" 2>&1)
   if [ $? -eq 0 ] && [ -f "$tmp/build/src/io.o" ] && grep -q "stand-in apt-get install" <<<"$out"; then
     ok "make deps X installs, then builds X with the new flags, in one invocation"
