@@ -64,8 +64,8 @@ LIB      := $(BUILD)/libnervesim.a
 BIN      := $(BUILD)/nervesim
 TEST_SRC := $(wildcard tests/test_*.c)
 TEST_BIN := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC))
-BENCH_SRC:= $(wildcard perf/bench_*.c)
-BENCH_BIN:= $(patsubst perf/%.c,$(BUILD)/perf/%,$(BENCH_SRC))
+BENCH_SRC:= $(wildcard perf/bench/bench_*.c)
+BENCH_BIN:= $(patsubst perf/bench/%.c,$(BUILD)/perf/bench/%,$(BENCH_SRC))
 
 .PHONY: paper-checks all check verify bench run deps format clean tidy info depcheck docs fuzz fuzz-cli workprecision wp-coupling memcheck
 .SECONDARY:
@@ -92,7 +92,7 @@ $(BIN): $(BUILD)/src/main.o $(LIB)
 $(BUILD)/tests/%: $(BUILD)/tests/%.o $(LIB)
 	$(CC) $(LDFLAGS) $^ $(TEST_LIBS) $(LDLIBS) -lgsl -o $@
 
-$(BUILD)/perf/%: $(BUILD)/perf/%.o $(LIB)
+$(BUILD)/perf/bench/%: $(BUILD)/perf/bench/%.o $(LIB)
 	$(CC) $(LDFLAGS) $^ $(LDLIBS) -o $@
 
 # The suite CI runs: every tests/test_*.c program plus the CLI tests, one line each, a total.
@@ -123,7 +123,7 @@ memcheck: depcheck
 	  -o build/vg/memcheck.h5 --force
 
 bench: depcheck $(BIN) $(BENCH_BIN)
-	@BUILD=$(BUILD) PYTHON=$(PYTHON) bash perf/run.sh $(BENCH_BIN)
+	@BUILD=$(BUILD) PYTHON=$(PYTHON) bash perf/bench/run.sh $(BENCH_BIN)
 
 # Work-precision study of the electrical knobs (dt, gate scheme, cable method, current
 # coupling, fast kernels; the cable methods on myelinated fibres: wp_myelinated.py, 5 min):
@@ -188,7 +188,7 @@ docs: $(BIN)
 	@$(PYTHON) tools/readme_keys.py README.md $(BIN)
 
 format:
-	clang-format -i $(wildcard src/*.c src/*.h kernels/*.c include/nervesim/*.h tests/*.c perf/*.c)
+	clang-format -i $(wildcard src/*.c src/*.h kernels/*.c include/nervesim/*.h tests/*.c perf/bench/*.c)
 
 tidy:
 	clang-tidy $(LIB_SRC) src/main.c -- $(CPPFLAGS) $(CSTD)

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Collect the CSV rows printed by the perf/bench_* programs and perf/*.sh scripts into one
-results table (perf/results.csv) and the report perf/RESULTS.md.
+"""Collect the CSV rows printed by the perf/bench/bench_* programs and perf/bench/*.sh scripts
+into one results table (perf/results.csv) and the report perf/RESULTS.md.
 Each log holds a header line starting with 'kernel,' followed by data rows; columns are
 matched by name, missing ones are left empty; extra columns (bytes_per_item, bound, wall_s,
 modules, ...) are not written to the CSV but feed the report.
@@ -77,7 +77,7 @@ def machine_section(f, m):
     f.write(f"CPU: {m.get('cpu', '?')}, {m.get('logical_cpus', '?')} logical CPUs; measured "
             f"{m.get('date', '?')} by bench_machine in this run, load average then "
             f"{m.get('loadavg', '?')} (1, 5, 15 min; other users' work). Pinning and wait policy fixed by "
-            f"perf/run.sh: OMP_PROC_BIND={m.get('omp_proc_bind', '')}, "
+            f"perf/bench/run.sh: OMP_PROC_BIND={m.get('omp_proc_bind', '')}, "
             f"OMP_PLACES={m.get('omp_places', '')}, OMP_WAIT_POLICY={m.get('omp_wait_policy', '')}."
             "\n\n")
     g = lambda k: m.get(k, NOT_MEASURED)  # noqa: E731
@@ -114,7 +114,7 @@ def scene_section(f, rows):
     f.write("## Whole scenes\n\n")
     sc = [r for r in rows if r.get("kernel", "").startswith("scene_")]
     if not sc:
-        f.write(NOT_MEASURED + " (perf/bench_scenes.sh wrote no rows).\n\n")
+        f.write(NOT_MEASURED + " (perf/bench/bench_scenes.sh wrote no rows).\n\n")
         return
     f.write("`nervesim run --profile`, wall time of the process, median of the runs (the "
             "machine is shared: see the log for the spread); module seconds from the median "
@@ -141,8 +141,8 @@ def scene_section(f, rows):
 
 
 # Bytes and flops per item for logs written before the benches printed them (bytes_per_item,
-# flops_per_item columns): the figures their sources state (perf/bench_mech.c BYTES_SWEEP and
-# FLOPS_*, perf/bench_cable.c's header). A row's own columns take precedence.
+# flops_per_item columns): the figures their sources state (perf/bench/bench_mech.c BYTES_SWEEP
+# and FLOPS_*, perf/bench/bench_cable.c's header). A row's own columns take precedence.
 STATED = {"mech_sweep_elastic": (329, 795), "mech_sweep_plastic": (329, 855),
           "mech_hex8_elastic": (152, 720), "mech_hex8_plastic": (152, 780),
           "cable_implicit_4x80": (80, None), "cable_cn_4x80": (80, None)}
@@ -218,7 +218,7 @@ def default_scene_section(f, rows, m):
     rl = default_scene_rooflines(rows, m)
     if not rl:
         f.write(NOT_MEASURED + " (needs a scene_default_coupled row with the item counts from "
-                "perf/bench_scenes.sh, and perf/machine.txt).\n\n")
+                "perf/bench/bench_scenes.sh, and perf/machine.txt).\n\n")
         return
     f.write("Items each kernel processed in the median run of scenes/default.ini (its describe "
             "lines and run line: force evaluations x cells, patch-steps, cable node-steps, "
@@ -338,7 +338,7 @@ def goals_section(f, rows, m=None):
     else:
         body.append(["default coupled scene", "within 2x of its kernels' roofline times",
                      NOT_MEASURED, NOT_MEASURED, "needs the item counts of a default-scene run "
-                     "(perf/bench_scenes.sh) and perf/machine.txt"])
+                     "(perf/bench/bench_scenes.sh) and perf/machine.txt"])
     f.write("Rates are medians of the latest `make bench` on a shared 2-core machine; the bound "
             "is the roofline limit that applies (bandwidth or flops).\n\n")
     table(f, ["goal", "target", "measured", "status", "bound"], body)

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Whole-scene figures (issue 6 item 2), run by perf/run.sh: for each scene, on 1 and 2 threads,
-# RUNS runs of `nervesim run --profile`; the median wall time, the per-module table and the
+# Whole-scene figures (issue 6 item 2), run by perf/bench/run.sh: for each scene, on 1 and 2
+# threads, RUNS runs of `nervesim run --profile`; the median wall time, the per-module table and the
 # max RSS of the median run, the steps and patch-steps the run reports: the bundle
 # electrical-only, the squid axon, the default (coupled) scene and one coupled plastic study
 # scene with repetitive firing (small_un_s30_ac1), each over its full time.

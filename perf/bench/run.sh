@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# make bench: runs every perf/bench_* program (bench_machine first: the others read the
-# machine's figures from perf/machine.txt), then every perf/*.sh script (whole-scene figures),
-# keeps each full log in $BUILD/perf-logs, and collects the CSV rows they print (a header line
-# starting with "kernel," then data rows) into perf/results.csv and perf/RESULTS.md.
+# make bench: runs every perf/bench/bench_* program (bench_machine first: the others read the
+# machine's figures from perf/machine.txt), then every other perf/bench/*.sh script
+# (whole-scene figures), keeps each full log in $BUILD/perf-logs, and collects the CSV rows
+# they print (a header line starting with "kernel," then data rows) into perf/results.csv and
+# perf/RESULTS.md.
 set -u
 BUILD=${BUILD:-build}
 PY=${PYTHON:-/usr/bin/python3}
@@ -19,8 +20,8 @@ for b in "${ordered[@]}"; do
   "$b" | tee "$logs/$(basename "$b").log"
   r=${PIPESTATUS[0]}; [ "$r" -eq 0 ] || { echo "== $(basename "$b"): exit $r"; rc=1; }
 done
-for s in perf/*.sh; do
-  [ "$s" = perf/run.sh ] && continue
+for s in perf/bench/*.sh; do
+  [ "$s" = perf/bench/run.sh ] && continue
   n=$(basename "$s" .sh)
   echo "== $n"
   bash "$s" | tee "$logs/$n.log"

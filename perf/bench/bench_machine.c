@@ -214,7 +214,7 @@ int main(int argc, char **argv) {
   }
   /* triad_GBs_* and peak_gflops_* are the best repeats (what the machine can do; the
    * roofline bound), the medians are kept for comparison on a loaded machine */
-  fprintf(f, "# written by build/perf/bench_machine (make bench); GB = 1e9 B\n");
+  fprintf(f, "# written by build/perf/bench/bench_machine (make bench); GB = 1e9 B\n");
   fprintf(f, "cpu = %s\ndate = %s\nloadavg = %s\nlogical_cpus = %d\n", cpu, date, load,
           omp_get_num_procs());
   fprintf(f, "omp_proc_bind = %s\nomp_places = %s\nomp_wait_policy = %s\n",
