@@ -1,13 +1,13 @@
 #!/usr/bin/env python3
 """Collect the CSV rows printed by the perf/bench/bench_* programs and perf/bench/*.sh scripts
-into one results table (perf/results.csv) and the report perf/RESULTS.md.
+into one results table (perf/results/results.csv) and the report perf/RESULTS.md.
 Each log holds a header line starting with 'kernel,' followed by data rows; columns are
 matched by name, missing ones are left empty; extra columns (bytes_per_item, bound, wall_s,
 modules, ...) are not written to the CSV but feed the report.
 
-usage: perf_collect.py LOGDIR results.csv RESULTS.md [--machine perf/machine.txt]
+usage: perf_collect.py LOGDIR results.csv RESULTS.md [--machine perf/results/machine.txt]
 
-RESULTS.md sections: machine (perf/machine.txt), kernels, whole scenes (rows named scene_*),
+RESULTS.md sections: machine (perf/results/machine.txt), kernels, whole scenes (rows named scene_*),
 the default coupled scene against the sum of its kernels' roofline times, and the figures
 against the goals of issue 6 item 5. When several logs hold the same kernel and thread count
 (a partial re-run of one bench next to older logs), the most recently written log's row is
@@ -72,7 +72,7 @@ def table(f, head, body):
 def machine_section(f, m):
     f.write("## Machine\n\n")
     if not m:
-        f.write("perf/machine.txt missing (bench_machine did not run): " + NOT_MEASURED + ".\n\n")
+        f.write("perf/results/machine.txt missing (bench_machine did not run): " + NOT_MEASURED + ".\n\n")
         return
     f.write(f"CPU: {m.get('cpu', '?')}, {m.get('logical_cpus', '?')} logical CPUs; measured "
             f"{m.get('date', '?')} by bench_machine in this run, load average then "
@@ -164,7 +164,7 @@ DEFAULT_KERNELS = {"mechanics": "mech_sweep_elastic", "membrane": "rl_fast_hh",
 
 def per_item(rows, m, kernel, threads, stated=None):
     """Roofline seconds per item of a kernel at a thread count: max(bytes / triad best,
-    flops / peak best) from perf/machine.txt; returns (seconds, bytes, flops, bound) or None."""
+    flops / peak best) from perf/results/machine.txt; returns (seconds, bytes, flops, bound) or None."""
     r = find(rows, kernel, threads)
     b, fl = num(r.get("bytes_per_item")) if r else None, num(r.get("flops_per_item")) if r else None
     sb, sf = stated or STATED.get(kernel, (None, None))
@@ -218,13 +218,13 @@ def default_scene_section(f, rows, m):
     rl = default_scene_rooflines(rows, m)
     if not rl:
         f.write(NOT_MEASURED + " (needs a scene_default_coupled row with the item counts from "
-                "perf/bench/bench_scenes.sh, and perf/machine.txt).\n\n")
+                "perf/bench/bench_scenes.sh, and perf/results/machine.txt).\n\n")
         return
     f.write("Items each kernel processed in the median run of scenes/default.ini (its describe "
             "lines and run line: force evaluations x cells, patch-steps, cable node-steps, "
             "patch checks per step and patch updates per piezo re-solve), times the kernel's "
             "roofline time per item: max(bytes / STREAM triad best, flops / FMA peak best) at "
-            "the same thread count, perf/machine.txt; bytes and flops as the bench states them "
+            "the same thread count, perf/results/machine.txt; bytes and flops as the bench states them "
             "(the coupling's are counted in tools/perf_collect.py). Mechanics is charged as one "
             "bench_mech sweep (force kernel + one node-update pass) per force evaluation: every "
             "evaluation here is elastic (no load; the piezo re-solves are elastic about the "
@@ -338,7 +338,7 @@ def goals_section(f, rows, m=None):
     else:
         body.append(["default coupled scene", "within 2x of its kernels' roofline times",
                      NOT_MEASURED, NOT_MEASURED, "needs the item counts of a default-scene run "
-                     "(perf/bench/bench_scenes.sh) and perf/machine.txt"])
+                     "(perf/bench/bench_scenes.sh) and perf/results/machine.txt"])
     f.write("Rates are medians of the latest `make bench` on a shared 2-core machine; the bound "
             "is the roofline limit that applies (bandwidth or flops).\n\n")
     table(f, ["goal", "target", "measured", "status", "bound"], body)
@@ -360,30 +360,34 @@ STUDIES = [
 ]
 
 
+STUDY_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "perf")
+
+
 def studies_section(f, md_dir):
-    """The studies are read from the repository's perf/, linked relative to the page."""
-    perf_dir = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "perf")
-    rel = os.path.relpath(perf_dir, md_dir)
-    link = lambda n: n if rel == "." else os.path.join(rel, n)
+    """The studies (and defaults.md) are read from STUDY_DIR; they and the plots they show
+    (linked relative to each study) are linked relative to the page."""
+    link = lambda p: os.path.relpath(p, md_dir)  # noqa: E731
     f.write("## Accuracy studies and chosen defaults (issue 6 items 3, 4, 6)\n\n")
-    dfl = os.path.join(perf_dir, "defaults.md")
+    dfl = os.path.join(STUDY_DIR, "defaults.md")
     if os.path.exists(dfl):
         with open(dfl) as g:
             f.write(g.read().rstrip() + "\n\n")
     table(f, ["study", "what", "regenerated by"],
-          [[f"[{n}]({link(n)})", what, f"`{how}`"] for n, what, how in STUDIES
-           if os.path.exists(os.path.join(perf_dir, n))])
+          [[f"[{n}]({link(os.path.join(STUDY_DIR, n))})", what, f"`{how}`"]
+           for n, what, how in STUDIES if os.path.exists(os.path.join(STUDY_DIR, n))])
     f.write("\n")
     for n, what, _ in STUDIES:
-        path = os.path.join(perf_dir, n)
+        path = os.path.join(STUDY_DIR, n)
         if not os.path.exists(path):
             continue
         with open(path) as g:
-            pngs = sorted(set(re.findall(r"\(([\w.-]+\.png)\)", g.read())))
-        pngs = [p for p in pngs if os.path.exists(os.path.join(perf_dir, p))]
+            pngs = set(re.findall(r"\(([\w./-]+\.png)\)", g.read()))
+        pngs = sorted((os.path.normpath(os.path.join(STUDY_DIR, p)) for p in pngs),
+                      key=os.path.basename)
+        pngs = [p for p in pngs if os.path.exists(p)]
         if pngs:
-            f.write(f"{n} ({what}):\n\n" + "\n".join(f"![{p}]({link(p)})" for p in pngs)
-                    + "\n\n")
+            f.write(f"{n} ({what}):\n\n" + "\n".join(
+                f"![{os.path.basename(p)}]({link(p)})" for p in pngs) + "\n\n")
 
 
 def main():

@@ -3,7 +3,8 @@
 coupled run swept alone, everything else at the defaults, against a converged reference of that
 knob, on a representative coupled scene and a hard one, plus mass scaling on a dynamic one.
 
-    /usr/bin/python3 tools/wp_coupling.py [--bin build/nervesim] [--out perf] [-j 2]
+    /usr/bin/python3 tools/wp_coupling.py [--bin build/nervesim] [--out perf/results]
+        [--md-out perf] [-j 2]
         [--work build/wp_coupling] [--cable-method implicit|cn|trbdf2|...] [--budget-cpu-min 60]
         [--scenes s25,s60,dyn] [--knobs dt,nu,...] [--plan] [--no-run]
 
@@ -24,7 +25,9 @@ wp_lib.order3) and from pairs of errors against the reference.
 Cost: CPU time (user + sys) of each run alone (os.wait4), 1 thread, nice 10; wall time beside it.
 Runs are kept under --work (h5 + .json record) and skipped when present: rerunning resumes; a
 run is not started once --budget-cpu-min is spent. Writes OUT/wp_coupling.csv,
-OUT/wp_coupling_<scene>.png and OUT/WP_COUPLING.md (OUT/wp_coupling_discussion.md appended)."""
+OUT/wp_coupling_<scene>.png (OUT: --out, data) and MD_OUT/WP_COUPLING.md (MD_OUT: --md-out,
+the report, linking the plots relative to itself; --md-tail, default
+MD_OUT/wp_coupling_discussion.md, appended)."""
 import argparse
 import concurrent.futures as cf
 import math
@@ -300,6 +303,9 @@ def cheapest(rows, scene, knob):
     return min(c, key=lambda r: r["cpu_s"]) if c else None
 
 
+MD_NAME, MD_TAIL_NAME = "WP_COUPLING{suffix}.md", "wp_coupling_discussion.md"  # in --md-out
+
+
 def write_md(args, rows, orders, spent, path, pngs):
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True).stdout.strip()
@@ -328,7 +334,8 @@ def write_md(args, rows, orders, spent, path, pngs):
         rs = [r for r in rows if r["scene"] == sc]
         if not rs:
             continue
-        png = f"![{sc}]({os.path.basename(pngs[sc])})" if sc in pngs else ""
+        png = (f"![{sc}]({os.path.relpath(pngs[sc], os.path.dirname(path))})" if sc in pngs
+               else "")
         out += [f"## {sc}", "", png, "", "| knob | value | CPU [s] | vs default | L∞ V [mV] | "
                 "spike Δ [ms] | spikes | peak Etot | peak PE | areal | Etot trace | u_r | u_z "
                 "| ok | run |",
@@ -379,7 +386,8 @@ def write_md(args, rows, orders, spent, path, pngs):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--bin", default="build/nervesim")
-    ap.add_argument("--out", default="perf")
+    ap.add_argument("--out", default="perf/results", help="CSV and plots")
+    ap.add_argument("--md-out", default="perf", help="the report")
     ap.add_argument("--work", default="build/wp_coupling")
     ap.add_argument("-j", type=int, default=2, help="runs at a time (1 thread each)")
     ap.add_argument("--cable-method", default=None,
@@ -390,8 +398,12 @@ def main():
     ap.add_argument("--knobs", default=",".join(KNOBS), help="the knobs to sweep")
     ap.add_argument("--plan", action="store_true", help="list the runs and stop")
     ap.add_argument("--no-run", action="store_true", help="only analyse the runs already done")
-    ap.add_argument("--md-tail", default="perf/wp_coupling_discussion.md")
+    ap.add_argument("--md-tail", default=None,
+                    help="hand-written discussion appended to the report (default "
+                         "MD_OUT/" + MD_TAIL_NAME + ")")
     args = ap.parse_args()
+    if args.md_tail is None:
+        args.md_tail = os.path.join(args.md_out, MD_TAIL_NAME)
     args.scenes = [s for s in args.scenes.split(",") if s]
     args.knobs = [k for k in args.knobs.split(",") if k]
     suffix = f"_{args.cable_method}" if args.cable_method else ""
@@ -411,8 +423,10 @@ def main():
         p = os.path.join(args.out, f"wp_coupling_{sc}{suffix}.png")
         if plot(rows, sc, p, args.cable_method):
             pngs[sc] = p
-    write_md(args, rows, orders, spent, os.path.join(args.out, f"WP_COUPLING{suffix}.md"), pngs)
-    print(f"wrote {args.out}/wp_coupling{suffix}.csv, WP_COUPLING{suffix}.md, "
+    os.makedirs(args.md_out, exist_ok=True)
+    md = os.path.join(args.md_out, MD_NAME.format(suffix=suffix))
+    write_md(args, rows, orders, spent, md, pngs)
+    print(f"wrote {args.out}/wp_coupling{suffix}.csv, {md}, "
           f"{len(pngs)} plots")
 
 

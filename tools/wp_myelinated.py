@@ -2,7 +2,8 @@
 """Cable method on myelinated fibres (issue 6 item 3, membrane step and cable method): the
 default electrical bundle with myelinated fibres, mechanics off, 140 ms.
 
-    /usr/bin/python3 tools/wp_myelinated.py [--bin build/nervesim] [--work build/wp_my] [--out perf]
+    /usr/bin/python3 tools/wp_myelinated.py [--bin build/nervesim] [--work build/wp_my]
+        [--out perf/results] [--md-out perf]
 
 Nodes of Ranvier between myelinated internodes put steps in C and g_m along the cable; with
 the 10 us membrane step its fastest modes have lambda dt >> 1, where Crank-Nicolson's factor
@@ -11,7 +12,8 @@ is ~ -1 per step (ringing) and TR-BDF2's ~ 0 (L-stable). Errors over EVERY slice
 Richardson extrapolation (4 V(0.625 us) - V(1.25 us)) / 3 of rl / TR-BDF2 / linearised current;
 every run uses the linearised current (numerics.current_coupling = linearized). CPU time of
 each run (user + sys, 1 thread): the robust cost on a shared machine. Resumable: finished runs
-are kept in --work. Writes OUT/wp_myelinated.csv and OUT/WP_MYELINATED.md."""
+are kept in --work. Writes OUT/wp_myelinated.csv (--out) and MD_OUT/WP_MYELINATED.md
+(--md-out)."""
 import argparse
 import csv
 import os
@@ -59,11 +61,15 @@ def profile(h5):
         return f["/profiles/time_ms"][:], f["/profiles/f3/V_mV"][:]
 
 
+MD_NAME = "WP_MYELINATED.md"  # in --md-out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--bin", default="build/nervesim")
     ap.add_argument("--work", default="build/wp_my")
-    ap.add_argument("--out", default="perf")
+    ap.add_argument("--out", default="perf/results", help="the CSV")
+    ap.add_argument("--md-out", default="perf", help="the report, " + MD_NAME)
     args = ap.parse_args()
     os.makedirs(args.work, exist_ok=True)
     res = {c: run(args, c) for c in CASES}
@@ -84,6 +90,7 @@ def main():
         rows.append(dict(method=c[0], dt_us=c[1], linf_all_slices_mV=err,
                          max_V_mV=float(v.max()), min_V_mV=float(v.min()),
                          cpu_s=res[c][1], cpu_vs_implicit10=res[c][1] / base))
+    os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "wp_myelinated.csv"), "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
@@ -108,7 +115,8 @@ def main():
         if len(e) == 3:
             orders.append(f"{m} {np.log2(e[0] / e[1]):.2f} {np.log2(e[1] / e[2]):.2f}")
     L.append("\nObserved orders (20 → 10 → 5 µs): " + "; ".join(orders) + ".\n")
-    with open(os.path.join(args.out, "WP_MYELINATED.md"), "w") as f:
+    os.makedirs(args.md_out, exist_ok=True)
+    with open(os.path.join(args.md_out, MD_NAME), "w") as f:
         f.write("\n".join(L) + "\n")
     print("\n".join(L))
 

@@ -9,7 +9,8 @@
  *    cover FMA latency x pipes (4 cycles x 2 pipes = 8 in flight on current x86), 2 flops per
  *    lane per FMA; best and median of REPS.
  * Output: a readable block, CSV rows (machine_triad, machine_triad_wa, machine_fma) and
- * perf/machine.txt (key = value) for the other benches (path: argv[1] or NS_MACHINE_TXT). */
+ * perf/results/machine.txt (key = value) for the other benches (path: argv[1] or
+ * NS_MACHINE_TXT). */
 #include <math.h>
 #include <omp.h>
 #include <stdio.h>
@@ -154,7 +155,7 @@ static void cpu_model(char *buf, size_t n) {
 
 int main(int argc, char **argv) {
   const char *out = argc > 1 ? argv[1] : getenv("NS_MACHINE_TXT") ? getenv("NS_MACHINE_TXT")
-                                                                     : "perf/machine.txt";
+                                                                     : "perf/results/machine.txt";
   Fig tr[3], tc[3], fl[3];
   for (int th = 1; th <= 2; th++) tr[th] = triad(th, TRIAD_N);
   for (int th = 1; th <= 2; th++) tc[th] = triad(th, TRIAD_LLC_N);
@@ -192,7 +193,7 @@ int main(int argc, char **argv) {
 
   printf("\n# note: machine_triad items_per_s = bytes/s at 24 B/element (STREAM), machine_triad_wa"
          " at 32 B/element (write-allocate), machine_triad_llc 24 B/element on 3 x 8 MB (cache-resident), machine_fma = flop/s; ns_per_item = 1e9/items_per_s;"
-         " medians over %d repeats (best in perf/machine.txt)\n", REPS);
+         " medians over %d repeats (best in perf/results/machine.txt)\n", REPS);
   printf("kernel,threads,items_per_s,ns_per_item,roofline_fraction,verified\n");
   for (int th = 1; th <= 2; th++)
     printf("machine_triad,%d,%.4e,%.4e,,%s\n", th, tr[th].median, 1e9 / tr[th].median,

@@ -9,7 +9,7 @@
  *
  * Roofline (issue 6 item 1): roofline_fraction = achieved patch-steps/s / min(B/bytes, F/flops)
  * with B the STREAM triad (24 B convention, best repeat) and F the FMA peak, both at the same
- * thread count, read from perf/machine.txt (bench_machine, same `make bench` run; env
+ * thread count, read from perf/results/machine.txt (bench_machine, same `make bench` run; env
  * NS_MACHINE_TXT overrides the path); without that file a quick triad and FMA run here.
  * Counted from kernels/membrane_hh_body.h (G not requested, strain_exp = 2, as benchmarked):
  *  bytes per patch-step, 8 B per array access, STREAM convention (no write-allocate; I is the
@@ -58,9 +58,9 @@ static double case_flops(const Case *c) {
   return base + EXP_FLOPS * nexp;
 }
 
-/* Machine figures (index = threads): from perf/machine.txt, else measured quickly here. */
+/* Machine figures (index = threads): from perf/results/machine.txt, else measured quickly here. */
 static double mach_bw[3], mach_flops[3];
-static const char *mach_src = "perf/machine.txt";
+static const char *mach_src = "perf/results/machine.txt";
 
 static int read_machine(const char *path) {
   FILE *f = fopen(path, "r");
