@@ -128,20 +128,21 @@ bench: depcheck $(BIN) $(BENCH_BIN)
 # Work-precision study of the electrical knobs (dt, gate scheme, cable method, current
 # coupling, fast kernels; the cable methods on myelinated fibres: wp_myelinated.py, 5 min):
 # about 40 min on 1 core, resumable (runs kept in $(BUILD)/wp); writes
-# perf/results/workprecision.csv, perf/results/wp_<scene>.png and perf/WORKPRECISION.md. Not
-# part of check. WP_ARGS="--legacy-from perf/results/workprecision_20261212.csv" carries the
-# first study's rows for the knobs it alone covered instead of re-running them (about 15 min).
+# perf/results/workprecision.csv, perf/results/wp_<scene>.png and
+# docs/studies/work-precision.md. Not part of check.
+# WP_ARGS="--legacy-from perf/results/workprecision_20261212.csv" carries the first study's
+# rows for the knobs it alone covered instead of re-running them (about 15 min).
 workprecision: depcheck $(BIN)
-	OMP_NUM_THREADS=1 $(PYTHON) tools/workprecision.py --bin $(BIN) --work $(BUILD)/wp --out perf/results --md-out perf $(WP_ARGS)
-	OMP_NUM_THREADS=1 $(PYTHON) tools/wp_myelinated.py --bin $(BIN) --work $(BUILD)/wp_my --out perf/results --md-out perf
+	OMP_NUM_THREADS=1 $(PYTHON) tools/workprecision.py --bin $(BIN) --work $(BUILD)/wp --out perf/results --md-out docs/studies $(WP_ARGS)
+	OMP_NUM_THREADS=1 $(PYTHON) tools/wp_myelinated.py --bin $(BIN) --work $(BUILD)/wp_my --out perf/results --md-out docs/studies
 
 # Work-precision of the coupled scenes' knobs (grids, membrane step, nu, tol_force, piezo_tol,
 # mass scaling on a dynamic scene): about 35 CPU min on 1 core per run (-j 2), resumable (runs
 # kept in $(BUILD)/wp_coupling, a 60 CPU-min budget); writes perf/results/wp_coupling.csv,
-# perf/results/wp_coupling_<scene>.png and perf/WP_COUPLING.md. Not part of check.
+# perf/results/wp_coupling_<scene>.png and docs/studies/wp-coupling.md. Not part of check.
 # WPC_ARGS="--cable-method cn" runs the study with another cable method (outputs suffixed).
 wp-coupling: depcheck $(BIN)
-	OMP_NUM_THREADS=1 $(PYTHON) tools/wp_coupling.py --bin $(BIN) --work $(BUILD)/wp_coupling --out perf/results --md-out perf $(WPC_ARGS)
+	OMP_NUM_THREADS=1 $(PYTHON) tools/wp_coupling.py --bin $(BIN) --work $(BUILD)/wp_coupling --out perf/results --md-out docs/studies $(WPC_ARGS)
 
 run: all
 	@mkdir -p out

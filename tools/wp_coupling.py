@@ -4,7 +4,7 @@ coupled run swept alone, everything else at the defaults, against a converged re
 knob, on a representative coupled scene and a hard one, plus mass scaling on a dynamic one.
 
     /usr/bin/python3 tools/wp_coupling.py [--bin build/nervesim] [--out perf/results]
-        [--md-out perf] [-j 2]
+        [--md-out docs/studies] [-j 2]
         [--work build/wp_coupling] [--cable-method implicit|cn|trbdf2|...] [--budget-cpu-min 60]
         [--scenes s25,s60,dyn] [--knobs dt,nu,...] [--plan] [--no-run]
 
@@ -25,9 +25,10 @@ wp_lib.order3) and from pairs of errors against the reference.
 Cost: CPU time (user + sys) of each run alone (os.wait4), 1 thread, nice 10; wall time beside it.
 Runs are kept under --work (h5 + .json record) and skipped when present: rerunning resumes; a
 run is not started once --budget-cpu-min is spent. Writes OUT/wp_coupling.csv,
-OUT/wp_coupling_<scene>.png (OUT: --out, data) and MD_OUT/WP_COUPLING.md (MD_OUT: --md-out,
+OUT/wp_coupling_<scene>.png (OUT: --out, data) and MD_OUT/wp-coupling.md (MD_OUT: --md-out,
 the report, linking the plots relative to itself; --md-tail, default
-MD_OUT/wp_coupling_discussion.md, appended)."""
+MD_OUT/wp-coupling-discussion.md, appended). With --cable-method M the outputs are suffixed:
+wp_coupling_M.csv, wp_coupling_<scene>_M.png, wp-coupling-M.md."""
 import argparse
 import concurrent.futures as cf
 import math
@@ -303,7 +304,7 @@ def cheapest(rows, scene, knob):
     return min(c, key=lambda r: r["cpu_s"]) if c else None
 
 
-MD_NAME, MD_TAIL_NAME = "WP_COUPLING{suffix}.md", "wp_coupling_discussion.md"  # in --md-out
+MD_NAME, MD_TAIL_NAME = "wp-coupling{suffix}.md", "wp-coupling-discussion.md"  # in --md-out
 
 
 def write_md(args, rows, orders, spent, path, pngs):
@@ -387,7 +388,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--bin", default="build/nervesim")
     ap.add_argument("--out", default="perf/results", help="CSV and plots")
-    ap.add_argument("--md-out", default="perf", help="the report")
+    ap.add_argument("--md-out", default="docs/studies", help="the report")
     ap.add_argument("--work", default="build/wp_coupling")
     ap.add_argument("-j", type=int, default=2, help="runs at a time (1 thread each)")
     ap.add_argument("--cable-method", default=None,
@@ -424,7 +425,7 @@ def main():
         if plot(rows, sc, p, args.cable_method):
             pngs[sc] = p
     os.makedirs(args.md_out, exist_ok=True)
-    md = os.path.join(args.md_out, MD_NAME.format(suffix=suffix))
+    md = os.path.join(args.md_out, MD_NAME.format(suffix=suffix.replace("_", "-")))
     write_md(args, rows, orders, spent, md, pngs)
     print(f"wrote {args.out}/wp_coupling{suffix}.csv, {md}, "
           f"{len(pngs)} plots")

@@ -3,7 +3,7 @@
 default electrical bundle with myelinated fibres, mechanics off, 140 ms.
 
     /usr/bin/python3 tools/wp_myelinated.py [--bin build/nervesim] [--work build/wp_my]
-        [--out perf/results] [--md-out perf]
+        [--out perf/results] [--md-out docs/studies]
 
 Nodes of Ranvier between myelinated internodes put steps in C and g_m along the cable; with
 the 10 us membrane step its fastest modes have lambda dt >> 1, where Crank-Nicolson's factor
@@ -12,7 +12,7 @@ is ~ -1 per step (ringing) and TR-BDF2's ~ 0 (L-stable). Errors over EVERY slice
 Richardson extrapolation (4 V(0.625 us) - V(1.25 us)) / 3 of rl / TR-BDF2 / linearised current;
 every run uses the linearised current (numerics.current_coupling = linearized). CPU time of
 each run (user + sys, 1 thread): the robust cost on a shared machine. Resumable: finished runs
-are kept in --work. Writes OUT/wp_myelinated.csv (--out) and MD_OUT/WP_MYELINATED.md
+are kept in --work. Writes OUT/wp_myelinated.csv (--out) and MD_OUT/wp-myelinated.md
 (--md-out)."""
 import argparse
 import csv
@@ -61,7 +61,7 @@ def profile(h5):
         return f["/profiles/time_ms"][:], f["/profiles/f3/V_mV"][:]
 
 
-MD_NAME = "WP_MYELINATED.md"  # in --md-out
+MD_NAME = "wp-myelinated.md"  # in --md-out
 
 
 def main():
@@ -69,7 +69,7 @@ def main():
     ap.add_argument("--bin", default="build/nervesim")
     ap.add_argument("--work", default="build/wp_my")
     ap.add_argument("--out", default="perf/results", help="the CSV")
-    ap.add_argument("--md-out", default="perf", help="the report, " + MD_NAME)
+    ap.add_argument("--md-out", default="docs/studies", help="the report, " + MD_NAME)
     args = ap.parse_args()
     os.makedirs(args.work, exist_ok=True)
     res = {c: run(args, c) for c in CASES}

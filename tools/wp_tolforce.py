@@ -1,11 +1,11 @@
 #!/usr/bin/python3
 """Work-precision of mechanics.tol_force (issue 6 item 3) on the study scenes where the
 residual's reference (the reaction) is small: lateral compression and small or no plastic
-stretch, unmyelinated and myelinated. perf/WP_COUPLING.md checked one plastic, firing stretch
-scene (small_un_s25_ac1); this checks whether a looser default holds elsewhere.
+stretch, unmyelinated and myelinated. docs/studies/wp-coupling.md checked one plastic, firing
+stretch scene (small_un_s25_ac1); this checks whether a looser default holds elsewhere.
 
     /usr/bin/python3 tools/wp_tolforce.py [--bin build/nervesim] [--out perf/results]
-                                          [--md-out perf] [--tmp DIR]
+                                          [--md-out docs/studies] [--tmp DIR]
                                           [--scenes a.ini b.ini ...] [--tols 1e-3 1e-4 1e-5]
 
 For each scene: runs at every tolerance of --tols and a reference at 1e-7 (1e-6 when 1e-7
@@ -20,7 +20,7 @@ largest max_Etot, and of disp_peak_load_nm and disp_after_nm relative to the ref
 largest of those (an unloaded elastic fibre's disp_after_nm is ~1e-6 of the peak: solver
 noise, meaningless relative to itself); also, for information, the largest change relative to
 the value itself among values >= 10 % of that scale; peak_V_mV (mV); spike counts equal.
-Writes OUT/wp_tolforce.csv (--out) and MD_OUT/WP_TOLFORCE.md (--md-out; text below its
+Writes OUT/wp_tolforce.csv (--out) and MD_OUT/wp-tolforce.md (--md-out; text below its
 "reading" marker is kept).
 """
 import argparse
@@ -42,7 +42,7 @@ DEFAULT = 1e-5
 # Budget (issue 6 item 3): strains and displacements <= 1 %, V well below 0.5 mV.
 BUDGET_REL, BUDGET_MV = 0.01, 0.5
 MARK = "<!-- reading (hand-written, kept by tools/wp_tolforce.py) -->"
-MD_NAME = "WP_TOLFORCE.md"  # in --md-out
+MD_NAME = "wp-tolforce.md"  # in --md-out
 
 
 def run(binary, tmp, scene, tol):
@@ -142,7 +142,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--bin", default="build/nervesim")
     ap.add_argument("--out", default="perf/results", help="the CSV")
-    ap.add_argument("--md-out", default="perf", help="the report, " + MD_NAME)
+    ap.add_argument("--md-out", default="docs/studies", help="the report, " + MD_NAME)
     ap.add_argument("--tmp", default="build/wp_tolforce")
     ap.add_argument("--scenes", nargs="*", default=SCENES)
     ap.add_argument("--tols", nargs="*", type=float, default=TOLS)
