@@ -66,8 +66,8 @@ LIB      := $(BUILD)/libnervesim.a
 BIN      := $(BUILD)/nervesim
 TEST_SRC := $(wildcard tests/test_*.c)
 TEST_BIN := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC))
-BENCH_SRC:= $(wildcard perf/bench_*.c)
-BENCH_BIN:= $(patsubst perf/%.c,$(BUILD)/perf/%,$(BENCH_SRC))
+BENCH_SRC:= $(wildcard perf/bench/bench_*.c)
+BENCH_BIN:= $(patsubst perf/bench/%.c,$(BUILD)/perf/bench/%,$(BENCH_SRC))
 
 .PHONY: paper-checks all check verify bench run deps format clean tidy info depcheck docs fuzz fuzz-cli workprecision wp-coupling memcheck
 .SECONDARY:
@@ -94,7 +94,7 @@ $(BIN): $(BUILD)/src/main.o $(LIB)
 $(BUILD)/tests/%: $(BUILD)/tests/%.o $(LIB)
 	$(CC) $(LDFLAGS) $^ $(TEST_LIBS) $(LDLIBS) -lgsl -o $@
 
-$(BUILD)/perf/%: $(BUILD)/perf/%.o $(LIB)
+$(BUILD)/perf/bench/%: $(BUILD)/perf/bench/%.o $(LIB)
 	$(CC) $(LDFLAGS) $^ $(LDLIBS) -o $@
 
 # The suite CI runs: every tests/test_*.c program plus the CLI tests, one line each, a total.
@@ -125,25 +125,26 @@ memcheck: depcheck
 	  -o build/vg/memcheck.h5 --force
 
 bench: depcheck $(BIN) $(BENCH_BIN)
-	@BUILD=$(BUILD) PYTHON=$(PYTHON) bash perf/run.sh $(BENCH_BIN)
+	@BUILD=$(BUILD) PYTHON=$(PYTHON) bash perf/bench/run.sh $(BENCH_BIN)
 
 # Work-precision study of the electrical knobs (dt, gate scheme, cable method, current
 # coupling, fast kernels; the cable methods on myelinated fibres: wp_myelinated.py, 5 min):
 # about 40 min on 1 core, resumable (runs kept in $(BUILD)/wp); writes
-# perf/workprecision.csv, perf/wp_<scene>.png and perf/WORKPRECISION.md. Not part of check.
-# WP_ARGS="--legacy-from perf/workprecision_20261212.csv" carries the first study's rows for
-# the knobs it alone covered instead of re-running them (about 15 min).
+# perf/results/workprecision.csv, perf/results/wp_<scene>.png and
+# docs/studies/work-precision.md. Not part of check.
+# WP_ARGS="--legacy-from perf/results/workprecision_20261212.csv" carries the first study's
+# rows for the knobs it alone covered instead of re-running them (about 15 min).
 workprecision: depcheck $(BIN)
-	OMP_NUM_THREADS=1 $(PYTHON) tools/workprecision.py --bin $(BIN) --work $(BUILD)/wp --out perf $(WP_ARGS)
-	OMP_NUM_THREADS=1 $(PYTHON) tools/wp_myelinated.py --bin $(BIN) --work $(BUILD)/wp_my --out perf
+	OMP_NUM_THREADS=1 $(PYTHON) tools/workprecision.py --bin $(BIN) --work $(BUILD)/wp --out perf/results --md-out docs/studies $(WP_ARGS)
+	OMP_NUM_THREADS=1 $(PYTHON) tools/wp_myelinated.py --bin $(BIN) --work $(BUILD)/wp_my --out perf/results --md-out docs/studies
 
 # Work-precision of the coupled scenes' knobs (grids, membrane step, nu, tol_force, piezo_tol,
 # mass scaling on a dynamic scene): about 35 CPU min on 1 core per run (-j 2), resumable (runs
-# kept in $(BUILD)/wp_coupling, a 60 CPU-min budget); writes perf/wp_coupling.csv,
-# perf/wp_coupling_<scene>.png and perf/WP_COUPLING.md. Not part of check.
+# kept in $(BUILD)/wp_coupling, a 60 CPU-min budget); writes perf/results/wp_coupling.csv,
+# perf/results/wp_coupling_<scene>.png and docs/studies/wp-coupling.md. Not part of check.
 # WPC_ARGS="--cable-method cn" runs the study with another cable method (outputs suffixed).
 wp-coupling: depcheck $(BIN)
-	OMP_NUM_THREADS=1 $(PYTHON) tools/wp_coupling.py --bin $(BIN) --work $(BUILD)/wp_coupling --out perf $(WPC_ARGS)
+	OMP_NUM_THREADS=1 $(PYTHON) tools/wp_coupling.py --bin $(BIN) --work $(BUILD)/wp_coupling --out perf/results --md-out docs/studies $(WPC_ARGS)
 
 run: all
 	@mkdir -p out
@@ -193,7 +194,7 @@ docs: $(BIN)
 	@$(PYTHON) tools/readme_keys.py README.md $(BIN)
 
 format:
-	clang-format -i $(wildcard src/*.c src/*.h kernels/*.c include/nervesim/*.h tests/*.c perf/*.c)
+	clang-format -i $(wildcard src/*.c src/*.h kernels/*.c include/nervesim/*.h tests/*.c perf/bench/*.c)
 
 tidy:
 	clang-tidy $(LIB_SRC) src/main.c -- $(CPPFLAGS) $(CSTD)
