@@ -70,7 +70,7 @@ static int read_machine(const char *path) {
   while (fgets(line, sizeof line, f)) {
     char key[64];
     double v;
-    if (sscanf(line, " %63[a-z_0-9] = %lf", key, &v) != 2) continue;
+    if (sscanf(line, " %63[A-Za-z_0-9] = %lf", key, &v) != 2) continue;
     if (!strcmp(key, "triad_GBs_1t")) mach_bw[1] = v * 1e9, got |= 1;
     else if (!strcmp(key, "triad_GBs_2t")) mach_bw[2] = v * 1e9, got |= 2;
     else if (!strcmp(key, "peak_gflops_1t")) mach_flops[1] = v * 1e9, got |= 4;
