@@ -82,10 +82,10 @@ static int parse_number(const char *text, double *out) {
   char *end;
   errno = 0;
   double v = strtod(text, &end);
-  if (end == text || errno == ERANGE || !isfinite(v)) return -1;
-  if (*skip_ws(end)) return -1;
+  if (end == text || errno == ERANGE || !isfinite(v)) return NS_ERR_INPUT;
+  if (*skip_ws(end)) return NS_ERR_INPUT;
   *out = v;
-  return 0;
+  return NS_OK;
 }
 
 static void range_text(const NsKey *k, char *buf, size_t len) {
@@ -121,18 +121,18 @@ static int parse_list(const char *text, NsList *list, int append, const NsKey *k
     if (end == p || errno == ERANGE || !isfinite(v)) {
       ns_err(err, "%s[%s] %s: '%s' is not a comma-separated list of numbers in %s", where,
               k->section, k->key, text, k->unit);
-      return -1;
+      return NS_ERR_INPUT;
     }
     if (v < k->min || v > k->max) {
       char r[64];
       range_text(k, r, sizeof r);
       ns_err(err, "%s[%s] %s: entry %g is out of range; accepted %s %s", where, k->section,
               k->key, v, r, k->unit);
-      return -1;
+      return NS_ERR_INPUT;
     }
     if (list->n >= NS_LIST_MAX) {
       ns_err(err, "%s[%s] %s: more than %d entries", where, k->section, k->key, NS_LIST_MAX);
-      return -1;
+      return NS_ERR_INPUT;
     }
     list->v[list->n++] = v;
     p = skip_ws(end);
@@ -140,10 +140,10 @@ static int parse_list(const char *text, NsList *list, int append, const NsKey *k
     else if (*p && !isdigit((unsigned char)*p) && *p != '-' && *p != '+' && *p != '.') {
       ns_err(err, "%s[%s] %s: unexpected '%c' in list '%s' (separate numbers by commas; the "
               "unit %s is in the key name)", where, k->section, k->key, *p, text, k->unit);
-      return -1;
+      return NS_ERR_INPUT;
     }
   }
-  return 0;
+  return NS_OK;
 }
 
 static void trim(char *t) {
@@ -164,30 +164,30 @@ static int key_assign(Scene *s, const NsKey *k, const char *text, int append, Ns
     if (parse_number(text, &v)) {
       ns_err(err, "%s[%s] %s = '%s': expected a number in %s (the unit is in the key name), "
               "accepted %s", where, k->section, k->key, text, *k->unit ? k->unit : "no unit", r);
-      return -1;
+      return NS_ERR_INPUT;
     }
     if (v < k->min || v > k->max) {
       ns_err(err, "%s[%s] %s = %g is out of range; accepted %s %s", where, k->section, k->key,
               v, r, k->unit);
-      return -1;
+      return NS_ERR_INPUT;
     }
     *(double *)field(s, k) = v;
-    return 0;
+    return NS_OK;
   }
   case NS_KEY_INT: {
     double v;
     if (parse_number(text, &v) || v != floor(v)) {
       ns_err(err, "%s[%s] %s = '%s': expected an integer, accepted %s", where, k->section,
               k->key, text, r);
-      return -1;
+      return NS_ERR_INPUT;
     }
     if (v < k->min || v > k->max) {
       ns_err(err, "%s[%s] %s = %g is out of range; accepted %s", where, k->section, k->key, v,
               r);
-      return -1;
+      return NS_ERR_INPUT;
     }
     *(int *)field(s, k) = (int)v;
-    return 0;
+    return NS_OK;
   }
   case NS_KEY_BOOL: {
     static const char *yes[] = {"true", "yes", "on", "1"}, *no[] = {"false", "no", "off", "0"};
@@ -196,36 +196,38 @@ static int key_assign(Scene *s, const NsKey *k, const char *text, int append, Ns
       if (!strcmp(text, no[i])) return *(int *)field(s, k) = 0, 0;
     }
     ns_err(err, "%s[%s] %s = '%s': expected true or false", where, k->section, k->key, text);
-    return -1;
+    return NS_ERR_INPUT;
   }
   case NS_KEY_STRING:
     if (strlen(text) >= NS_STR_MAX) {
       ns_err(err, "%s[%s] %s: longer than %d characters", where, k->section, k->key,
               NS_STR_MAX - 1);
-      return -1;
+      return NS_ERR_INPUT;
     }
     for (const char *p = text; *p; p++)
       if (!isalnum((unsigned char)*p) && !strchr("_-.+", *p)) {
         ns_err(err, "%s[%s] %s = '%s': use letters, digits and _-.+ only (it names files)",
                 where, k->section, k->key, text);
-        return -1;
+        return NS_ERR_INPUT;
       }
     snprintf((char *)field(s, k), NS_STR_MAX, "%s", text);
-    return 0;
+    return NS_OK;
   case NS_KEY_ENUM: {
     int idx = choice_index(k->choices, text);
     if (idx < 0) {
       ns_err(err, "%s[%s] %s = '%s': expected one of %s", where, k->section, k->key, text,
               k->choices);
-      return -1;
+      return NS_ERR_INPUT;
     }
     *(int *)field(s, k) = idx;
-    return 0;
+    return NS_OK;
   }
   case NS_KEY_LIST:
     return parse_list(text, (NsList *)field(s, k), append, k, err, where);
   }
-  return -1;
+  ns_err(err, "%s[%s] %s: key of unknown type %d in the schema", where, k->section, k->key,
+         (int)k->type);
+  return NS_ERR_INTERNAL;
 }
 
 void scene_defaults(Scene *s) {
@@ -255,7 +257,7 @@ typedef struct {
   NsError *err;
   const char *path;
   StrReader reader;
-  int failed, err_line;
+  int failed, err_line, status; /* status: the NsStatus of the first error */
   const NsKey *last;
   unsigned char seen[512];
 } ParseCtx;
@@ -292,7 +294,7 @@ static int scene_ini_handler(void *user, const char *section, const char *name, 
   }
   c->seen[idx] = 1;
   c->last = k;
-  if (key_assign(c->s, k, value, continued, c->err, where)) {
+  if ((c->status = key_assign(c->s, k, value, continued, c->err, where))) {
     c->failed = 1;
     return 0;
   }
@@ -311,10 +313,10 @@ static int check_line_lengths(const char *text, const char *path, NsError *err) 
     if (++len > INI_LINE_LIMIT) {
       ns_err(err, "%s:%d: line longer than %d characters; continue long lists on indented "
               "lines", path, line, INI_LINE_LIMIT);
-      return -1;
+      return NS_ERR_INPUT;
     }
   }
-  return 0;
+  return NS_OK;
 }
 
 static char *str_reader(char *buf, int size, void *stream) {
@@ -332,17 +334,23 @@ static char *str_reader(char *buf, int size, void *stream) {
 }
 
 static int parse_text(Scene *s, const char *text, const char *path, NsError *err) {
-  if (check_line_lengths(text, path, err)) return -1;
+  int st = check_line_lengths(text, path, err);
+  if (st) return st;
   Scene trial = *s; /* nothing changes on error */
   ParseCtx c = {.s = &trial, .err = err, .path = path, .reader = {text, 0}};
   int rc = ini_parse_stream(str_reader, &c.reader, scene_ini_handler, &c);
   if (rc > 0 && (!c.failed || rc < c.err_line)) {
     ns_err(err, "%s:%d: syntax error (expected [section] or key = value)", path, rc);
-    return -1;
+    return NS_ERR_INPUT;
   }
-  if (c.failed || rc) return -1;
+  if (!c.failed && rc < 0) { /* inih: -2 = its line buffer could not be allocated */
+    ns_err(err, "%s: out of memory parsing the scene", path);
+    return NS_ERR_MEMORY;
+  }
+  if (c.failed && c.status) return c.status;
+  if (c.failed || rc) return NS_ERR_INPUT;
   *s = trial;
-  return 0;
+  return NS_OK;
 }
 
 int scene_load_string(Scene *s, const char *text, NsError *err) {
@@ -353,7 +361,7 @@ int scene_load_file(Scene *s, const char *path, NsError *err) {
   FILE *f = fopen(path, "rb");
   if (!f) {
     ns_err(err, "%s: cannot open scene file: %s", path, strerror(errno));
-    return -1;
+    return NS_ERR_IO;
   }
   size_t cap = 1 << 16, len = 0;
   char *buf = malloc(cap);
@@ -365,23 +373,29 @@ int scene_load_file(Scene *s, const char *path, NsError *err) {
         ns_err(err, "%s: scene file larger than 64 MiB", path);
         free(buf);
         fclose(f);
-        return -1;
+        return NS_ERR_INPUT;
       }
       char *nb = realloc(buf, cap *= 2);
       if (!nb) free(buf);
       buf = nb;
     }
   }
+  int read_errno = ferror(f) ? errno : 0;
   fclose(f);
   if (!buf) {
     ns_err(err, "%s: out of memory reading the scene", path);
-    return -1;
+    return NS_ERR_MEMORY;
+  }
+  if (read_errno) { /* e.g. a directory: fopen succeeds, fread fails with EISDIR */
+    ns_err(err, "%s: cannot read scene file: %s", path, strerror(read_errno));
+    free(buf);
+    return NS_ERR_IO;
   }
   buf[len] = 0;
   if (memchr(buf, 0, len)) {
     ns_err(err, "%s: binary data (NUL byte) in a scene file", path);
     free(buf);
-    return -1;
+    return NS_ERR_INPUT;
   }
   int rc = parse_text(s, buf, path, err);
   free(buf);
@@ -393,14 +407,14 @@ int scene_set(Scene *s, const char *assignment, NsError *err) {
   const char *dot = strchr(assignment, '.');
   if (!eq || !dot || dot > eq) {
     ns_err(err, "--set '%s': expected section.key=value", assignment);
-    return -1;
+    return NS_ERR_INPUT;
   }
   char section[128], key[128], value[1024];
   size_t ls = (size_t)(dot - assignment), lk = (size_t)(eq - dot - 1);
   if (ls == 0 || ls >= sizeof section || lk == 0 || lk >= sizeof key ||
       strlen(eq + 1) >= sizeof value) {
     ns_err(err, "--set '%s': expected section.key=value", assignment);
-    return -1;
+    return NS_ERR_INPUT;
   }
   memcpy(section, assignment, ls), section[ls] = 0;
   memcpy(key, dot + 1, lk), key[lk] = 0;
@@ -418,100 +432,101 @@ int scene_set(Scene *s, const char *assignment, NsError *err) {
       ns_err(err, "--set %s.%.80s: unknown key; did you mean %s.%s?", section, key,
               sug ? sug->section : "?", sug ? sug->key : "?");
     }
-    return -1;
+    return NS_ERR_INPUT;
   }
   Scene trial = *s;
-  if (key_assign(&trial, k, value, 0, err, "--set ")) return -1;
+  int st = key_assign(&trial, k, value, 0, err, "--set ");
+  if (st) return st;
   *s = trial;
-  return 0;
+  return NS_OK;
 }
 
 int scene_validate(const Scene *s, NsError *err) {
   const char *w = "scene: ";
   if (s->load.off_ms < s->load.on_ms) {
     ns_err(err, "%s[load] off_ms = %g is before on_ms = %g", w, s->load.off_ms, s->load.on_ms);
-    return -1;
+    return NS_ERR_INPUT;
   }
   if (s->load.ramp_ms > 0 && s->load.on_ms + s->load.ramp_ms > s->load.off_ms) {
     ns_err(err, "%s[load] ramp_ms = %g does not fit between on_ms = %g and off_ms = %g", w,
             s->load.ramp_ms, s->load.on_ms, s->load.off_ms);
-    return -1;
+    return NS_ERR_INPUT;
   }
   if (s->load.type == NS_LOAD_PRESSURE && !(s->load.pressure_kPa > 0)) {
     ns_err(err, "%s[load] type = pressure needs pressure_kPa > 0", w);
-    return -1;
+    return NS_ERR_INPUT;
   }
   if (s->load.type == NS_LOAD_STRETCH && !(s->load.stretch_percent > 0)) {
     ns_err(err, "%s[load] type = stretch needs stretch_percent > 0", w);
-    return -1;
+    return NS_ERR_INPUT;
   }
   if (s->load.type != NS_LOAD_PRESSURE && s->load.pressure_kPa > 0) {
     ns_err(err, "%s[load] pressure_kPa = %g is set but type is not pressure", w,
             s->load.pressure_kPa);
-    return -1;
+    return NS_ERR_INPUT;
   }
   if (s->load.type != NS_LOAD_STRETCH && s->load.stretch_percent > 0) {
     ns_err(err, "%s[load] stretch_percent = %g is set but type is not stretch", w,
             s->load.stretch_percent);
-    return -1;
+    return NS_ERR_INPUT;
   }
   if (s->bundle.layout == NS_LAYOUT_LIST) {
     const NsList *c = &s->bundle.centres_um, *d = &s->bundle.diameters_um;
     if (c->n == 0 || c->n % 2) {
       ns_err(err, "%s[bundle] layout = list needs centres_um as x,y pairs (got %d numbers)", w,
               c->n);
-      return -1;
+      return NS_ERR_INPUT;
     }
     if (d->n != 1 && d->n != c->n / 2) {
       ns_err(err, "%s[bundle] diameters_um has %d entries for %d fibres (give one, or one "
               "per fibre)", w, d->n, c->n / 2);
-      return -1;
+      return NS_ERR_INPUT;
     }
   } else if (s->bundle.centres_um.n || s->bundle.diameters_um.n) {
     ns_err(err, "%s[bundle] centres_um/diameters_um need layout = list", w);
-    return -1;
+    return NS_ERR_INPUT;
   }
   const NsList *hs = &s->material.hardening_stress_GPa, *he = &s->material.hardening_strain;
   if (s->material.hardening != 2 && (hs->n < 1 || hs->n != he->n || hs->n > 16)) {
     ns_err(err, "%s[material] hardening_stress_GPa and hardening_strain need the same number "
             "of points (1 to 16; got %d and %d)", w, hs->n, he->n);
-    return -1;
+    return NS_ERR_INPUT;
   }
   for (int i = 1; i < hs->n && i < he->n; i++)
     if (!(he->v[i] > he->v[i - 1])) {
       ns_err(err, "%s[material] hardening_strain must increase (point %d)", w, i + 1);
-      return -1;
+      return NS_ERR_INPUT;
     }
   if (s->material.region_E_GPa.n && s->material.region_E_GPa.n != 3) {
     ns_err(err, "%s[material] region_E_GPa needs 3 values (ECM, ICM, myelin)", w);
-    return -1;
+    return NS_ERR_INPUT;
   }
   if (s->material.region_nu.n && s->material.region_nu.n != 3) {
     ns_err(err, "%s[material] region_nu needs 3 values (ECM, ICM, myelin)", w);
-    return -1;
+    return NS_ERR_INPUT;
   }
   /* cable.method: auto|explicit|rkl2|implicit|cn|trbdf2 = 0..5 (CableMethod) */
   if (s->numerics.current_coupling == NS_COUPLING_LINEARIZED && s->cable.method < 3) {
     ns_err(err, "%s[numerics] current_coupling = linearized needs [cable] method = implicit, "
             "cn or trbdf2 (an explicit or RKL2 cable step has no implicit system to linearise "
             "in)", w);
-    return -1;
+    return NS_ERR_INPUT;
   }
   const NsList *edges[3] = {&s->grid.x_edges_um, &s->grid.y_edges_um, &s->grid.z_edges_um};
   for (int a = 0; a < 3; a++) {
     const NsList *e = edges[a];
     if (e->n == 1) {
       ns_err(err, "%s[grid] %c_edges_um needs at least two node coordinates", w, 'x' + a);
-      return -1;
+      return NS_ERR_INPUT;
     }
     for (int i = 1; i < e->n; i++)
       if (!(e->v[i] > e->v[i - 1])) {
         ns_err(err, "%s[grid] %c_edges_um must increase (entry %d: %g after %g)", w, 'x' + a,
                 i + 1, e->v[i], e->v[i - 1]);
-        return -1;
+        return NS_ERR_INPUT;
       }
   }
-  return 0;
+  return NS_OK;
 }
 
 void scene_value_text(const Scene *s, const NsKey *k, char *buf, size_t len) {

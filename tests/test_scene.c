@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "nervesim/scene.h"
 
@@ -145,6 +146,51 @@ static void test_contradictions(void **st) {
   assert_contains(e.msg, "increase");
 }
 
+/* Failures return the specific NsStatus (not -1) and a message naming the file/key/value. */
+static void test_error_status(void **st) {
+  (void)st;
+  Scene s;
+  NsError e;
+  assert_int_equal(load(&s, "[bundle]\nrows = x\n", &e), NS_ERR_INPUT);
+  assert_contains(e.msg, "<string>:2");
+  assert_contains(e.msg, "[bundle] rows = 'x'");
+  assert_int_equal(load(&s, "[bundle\n", &e), NS_ERR_INPUT);
+  assert_contains(e.msg, "<string>:1");
+  assert_int_equal(load(&s, "[grid]\nx_edges_um = 0, 1; 2\n", &e), NS_ERR_INPUT);
+  assert_contains(e.msg, "x_edges_um");
+  memset(&e, 0, sizeof e);
+  assert_int_equal(scene_set(&s, "cable.method=fast", &e), NS_ERR_INPUT);
+  assert_contains(e.msg, "[cable] method = 'fast'");
+  memset(&e, 0, sizeof e);
+  assert_int_equal(scene_set(&s, "no-dot", &e), NS_ERR_INPUT);
+  assert_contains(e.msg, "no-dot");
+  assert_int_equal(load(&s, "[load]\npressure_kPa = 25\n", &e), NS_OK);
+  assert_int_equal(scene_validate(&s, &e), NS_ERR_INPUT);
+  assert_contains(e.msg, "pressure_kPa");
+  /* files: a missing one and a directory are I/O errors naming the path; NUL bytes are input */
+  scene_defaults(&s);
+  memset(&e, 0, sizeof e);
+  assert_int_equal(scene_load_file(&s, "/nonexistent-dir/x.ini", &e), NS_ERR_IO);
+  assert_contains(e.msg, "/nonexistent-dir/x.ini");
+  memset(&e, 0, sizeof e);
+  assert_int_equal(scene_load_file(&s, "/", &e), NS_ERR_IO);
+  assert_contains(e.msg, "/: cannot read scene file");
+  char path[] = "/tmp/ns_scene_nul_XXXXXX";
+  int fd = mkstemp(path);
+  assert_true(fd >= 0);
+  FILE *f = fdopen(fd, "wb");
+  fwrite("[bundle]\0rows = 2\n", 1, 19, f);
+  fclose(f);
+  memset(&e, 0, sizeof e);
+  assert_int_equal(scene_load_file(&s, path, &e), NS_ERR_INPUT);
+  assert_contains(e.msg, path);
+  assert_contains(e.msg, "NUL");
+  unlink(path);
+  /* NULL err is allowed */
+  assert_int_equal(scene_set(&s, "bundle.rows=x", NULL), NS_ERR_INPUT);
+  assert_int_equal(scene_load_file(&s, "/nonexistent-dir/x.ini", NULL), NS_ERR_IO);
+}
+
 /* The printed scene reads back to the same values, bit for bit. */
 static void test_round_trip(void **st) {
   (void)st;
@@ -178,6 +224,7 @@ int main(void) {
       cmocka_unit_test(test_bad_values),
       cmocka_unit_test(test_syntax_duplicates_long_lines),
       cmocka_unit_test(test_contradictions),
+      cmocka_unit_test(test_error_status),
       cmocka_unit_test(test_round_trip),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

@@ -136,13 +136,17 @@ const NsKey *scene_keys(size_t *count);
 const NsKey *scene_key_find(const char *section, const char *key);
 
 void scene_defaults(Scene *s);
-/* Parse an INI file over the current values. 0 on success, else err says file:line, key, why. */
+/* Parse an INI file over the current values (unchanged on error). Returns an NsStatus:
+ * NS_ERR_INPUT for a bad line, section, key or value (err says file:line, [section] key, the
+ * value and what is accepted), NS_ERR_IO when the file cannot be opened or read,
+ * NS_ERR_MEMORY. */
 int scene_load_file(Scene *s, const char *path, NsError *err);
+/* The same for INI text; messages name the place "<string>:line". */
 int scene_load_string(Scene *s, const char *text, NsError *err);
-/* Apply "section.key=value". */
+/* Apply "section.key=value". NS_ERR_INPUT (err names the key and value) on error. */
 int scene_set(Scene *s, const char *assignment, NsError *err);
 /* Cross-key checks (contradictory load, lists of the wrong length, ...). Geometry checks that
- * need the derived bundle are in bundle_create. */
+ * need the derived bundle are in bundle_create. NS_ERR_INPUT (err names the keys) on error. */
 int scene_validate(const Scene *s, NsError *err);
 
 /* A key's current value as text (the resolved scene). buf must hold NS_ERR_MAX chars. */
