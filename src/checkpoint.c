@@ -37,10 +37,10 @@ __attribute__((format(printf, 2, 3))) static int fail(CkptIO *io, const char *fm
 
 static int write_field(CkptIO *io, const char *dset, const CkptField *f, const void *buf) {
   switch (f->type) {
-  case CKPT_F64: return io_write_f64(io->file, dset, buf, f->count, NULL);
-  case CKPT_I64: return io_write_i64(io->file, dset, buf, f->count);
-  case CKPT_I32: return io_write_i32(io->file, dset, buf, f->count);
-  default: return io_write_u8(io->file, dset, buf, f->count);
+  case CKPT_F64: return io_write_f64(io->file, dset, buf, f->count, NULL, NULL);
+  case CKPT_I64: return io_write_i64(io->file, dset, buf, f->count, NULL);
+  case CKPT_I32: return io_write_i32(io->file, dset, buf, f->count, NULL);
+  default: return io_write_u8(io->file, dset, buf, f->count, NULL);
   }
 }
 
@@ -115,9 +115,9 @@ int ckpt_finish(CkptIO *io) {
   char hex[32], stored[64];
   snprintf(hex, sizeof hex, "%016" PRIx64, io->hash);
   if (io->write)
-    return io_attr_str(io->file, "/checkpoint", "checksum", hex)
+    return io_attr_str(io->file, "/checkpoint", "checksum", hex, NULL)
                ? fail(io, "writing the checksum failed (disk full?)") : NS_OK;
-  if (io_read_attr_str(io->file, "/checkpoint", "checksum", stored, sizeof stored) ||
+  if (io_read_attr_str(io->file, "/checkpoint", "checksum", stored, sizeof stored, NULL) ||
       strcmp(stored, hex))
     return fail(io, "checksum mismatch (stored %s, contents give %s): the file is corrupt",
                 stored[0] ? stored : "none", hex);
@@ -138,7 +138,7 @@ hid_t ckpt_open_read(const char *path, NsError *err) {
   char fmt[128];
   if (!io_exists(f, "/checkpoint")) {
     ns_err(err, "%s: a nervesim output, not a checkpoint (no /checkpoint group)", path);
-  } else if (io_read_attr_str(f, "/checkpoint", "format", fmt, sizeof fmt) ||
+  } else if (io_read_attr_str(f, "/checkpoint", "format", fmt, sizeof fmt, NULL) ||
              strcmp(fmt, CKPT_FORMAT)) {
     ns_err(err, "%s: checkpoint format '%s', this nervesim reads '%s'", path, fmt, CKPT_FORMAT);
   } else {
@@ -159,7 +159,7 @@ static double attr_f64(hid_t f, const char *obj, const char *name) {
 }
 
 int ckpt_read_info(hid_t f, char *out_path, size_t len, long *step, double *t_ms) {
-  int rc = io_read_attr_str(f, "/checkpoint", "output", out_path, len);
+  int rc = io_read_attr_str(f, "/checkpoint", "output", out_path, len, NULL);
   double s = attr_f64(f, "/checkpoint", "step");
   *step = isfinite(s) ? (long)s : -1;
   *t_ms = attr_f64(f, "/checkpoint", "time_ms");

@@ -26,11 +26,11 @@ static int split_columns(char *cols, char **names, int max) {
 
 static int report_summary(hid_t f, const char *path, int csv) {
   char cols[8192], scene[NS_STR_MAX];
-  if (io_read_attr_str(f, "/summary", "columns", cols, sizeof cols)) {
+  if (io_read_attr_str(f, "/summary", "columns", cols, sizeof cols, NULL)) {
     fprintf(stderr, "nervesim report: %s has no /summary (incomplete run?)\n", path);
     return NS_EXIT_IO;
   }
-  io_read_attr_str(f, "/scene", "scene.name", scene, sizeof scene);
+  io_read_attr_str(f, "/scene", "scene.name", scene, sizeof scene, NULL);
   char *names[128];
   double *data[128];
   size_t rows = 0;
@@ -39,7 +39,7 @@ static int report_summary(hid_t f, const char *path, int csv) {
     char p[256];
     size_t len;
     snprintf(p, sizeof p, "/summary/%s", names[c]);
-    if (io_read_f64(f, p, &data[c], &len)) {
+    if (io_read_f64(f, p, &data[c], &len, NULL)) {
       fprintf(stderr, "nervesim report: %s: cannot read %s\n", path, p);
       for (int d = 0; d < c; d++) free(data[d]);
       return NS_EXIT_IO;
@@ -74,14 +74,14 @@ static int report_trace(hid_t f, const char *path, const char *name, int csv) {
   snprintf(group, sizeof group, "/probes/%s", name);
   char **ds = NULL;
   int nd = 0;
-  if (!strchr(name, '/') && io_list(f, group, &ds, &nd) == 0 && nd > 0) {
+  if (!strchr(name, '/') && io_list(f, group, &ds, &nd, NULL) == NS_OK && nd > 0) {
     double *data[128];
     size_t len[128], rows = 0;
     int n = 0, tcol = -1;
     for (int d = 0; d < nd && n < 128; d++) {
       char p[1024];
       snprintf(p, sizeof p, "%s/%s", group, ds[d]);
-      if (io_read_f64(f, p, &data[n], &len[n])) continue;
+      if (io_read_f64(f, p, &data[n], &len[n], NULL)) continue;
       if (!strcmp(ds[d], "time_ms")) tcol = n;
       ds[n] = ds[d];
       if (len[n] > rows) rows = len[n];
@@ -109,7 +109,7 @@ static int report_trace(hid_t f, const char *path, const char *name, int csv) {
   io_free_list(ds, nd);
   char **probes = NULL;
   int np = 0;
-  io_list(f, "/probes", &probes, &np);
+  io_list(f, "/probes", &probes, &np, NULL);
   fprintf(stderr, "nervesim report: %s has no probe '%s'; probes:", path, name);
   for (int i = 0; i < np; i++) fprintf(stderr, " %s", probes[i]);
   fprintf(stderr, "%s\n", np ? "" : " (none)");

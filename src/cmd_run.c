@@ -221,11 +221,9 @@ int cmd_run(const RunArgs *cp, const char *self) {
   rc = sim_run(sp, &g, h.file, &sum, &so, &res, &err);
   int to = ns_timer_id(&timers, "output");
   ns_timer_start(&timers, to);
-  if (!rc && (output_write_scene(h.file, sp) || output_write_geometry(h.file, &g) ||
-              output_write_summary(h.file, &sum))) {
-    snprintf(err.msg, sizeof err.msg, "%.900s: writing the output failed (disk full?)", h.tmp);
-    rc = NS_ERR_IO;
-  }
+  if (!rc) rc = output_write_scene(h.file, sp, &err); /* err names the file and dataset */
+  if (!rc) rc = output_write_geometry(h.file, &g, &err);
+  if (!rc) rc = output_write_summary(h.file, &sum, &err);
   int xdmf = !rc && sp->output.xdmf;
   if (xdmf && output_write_xdmf(c.out, h.file, &g, &err)) rc = NS_ERR_IO;
   if (!rc && io_commit(&h, &err)) rc = NS_ERR_IO;

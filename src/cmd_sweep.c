@@ -188,7 +188,7 @@ static int write_combined(const Sweep *w, Run *runs, int nrun) {
     snprintf(h5, sizeof h5, "%s/%s.h5", w->out_dir, runs[i].name);
     hid_t file = io_open_read(h5, &err);
     if (file < 0) continue;
-    if (io_read_attr_str(file, "/summary", "columns", cols, sizeof cols) == 0) {
+    if (io_read_attr_str(file, "/summary", "columns", cols, sizeof cols, NULL) == NS_OK) {
       if (!wrote_header) {
         snprintf(header, sizeof header, "%s", cols);
         fprintf(f, "scene");
@@ -207,7 +207,7 @@ static int write_combined(const Sweep *w, Run *runs, int nrun) {
         char p[256];
         size_t len = 0;
         snprintf(p, sizeof p, "/summary/%s", names[c]);
-        if (io_read_f64(file, p, &data[c], &len) == 0 && len > rows) rows = len;
+        if (io_read_f64(file, p, &data[c], &len, NULL) == NS_OK && len > rows) rows = len;
       }
       for (size_t r = 0; r < rows; r++) {
         fprintf(f, "%s", runs[i].name);

@@ -11,17 +11,25 @@
 
 static void quiet_hdf5(void) { H5Eset_auto2(H5E_DEFAULT, NULL, NULL); }
 
+/* The name of the file an HDF5 id belongs to, for messages (the temporary name while one is
+ * being written). */
+static const char *fname(hid_t id, char *buf, size_t len) {
+  ssize_t n = H5Fget_name(id, buf, len);
+  if (n <= 0) snprintf(buf, len, "(HDF5 file)");
+  return buf;
+}
+
 int io_create(NsH5 *h, const char *path, int force, NsError *err) {
   quiet_hdf5();
   memset(h, 0, sizeof *h);
   h->file = H5I_INVALID_HID;
   if (strlen(path) >= sizeof h->path) {
     ns_err(err, "%s: output path too long", path);
-    return -1;
+    return NS_ERR_INPUT;
   }
   if (!force && access(path, F_OK) == 0) {
     ns_err(err, "%s: exists; refusing to overwrite it (use --force)", path);
-    return -1;
+    return NS_ERR_INPUT;
   }
   snprintf(h->path, sizeof h->path, "%s", path);
   snprintf(h->tmp, sizeof h->tmp, "%s.tmp", path);
@@ -29,21 +37,23 @@ int io_create(NsH5 *h, const char *path, int force, NsError *err) {
   if (h->file < 0) {
     ns_err(err, "%s: cannot create the output file (%s): check that the directory exists and "
             "is writable", h->tmp, strerror(errno));
-    return -1;
+    return NS_ERR_IO;
   }
-  return 0;
+  return NS_OK;
 }
 
 /* Data on disk before the rename, and the rename itself after: a crash leaves the old file or
  * the new one, never a renamed file with missing blocks. */
-static int sync_path(const char *path, int dir) {
+static int sync_path(const char *path, int dir) { /* NS_ERR_IO with errno set on failure */
   char buf[4160];
   snprintf(buf, sizeof buf, "%s", path);
   int fd = open(dir ? dirname(buf) : buf, O_RDONLY);
-  if (fd < 0) return -1;
+  if (fd < 0) return NS_ERR_IO;
   int rc = fsync(fd);
+  int e = errno;
   close(fd);
-  return rc;
+  errno = e;
+  return rc ? NS_ERR_IO : NS_OK;
 }
 
 int io_commit(NsH5 *h, NsError *err) {
@@ -51,21 +61,21 @@ int io_commit(NsH5 *h, NsError *err) {
     h->file = H5I_INVALID_HID;
     ns_err(err, "%s: writing failed (disk full?); the partial file was removed", h->tmp);
     unlink(h->tmp);
-    return -1;
+    return NS_ERR_IO;
   }
   h->file = H5I_INVALID_HID;
   if (sync_path(h->tmp, 0)) {
     ns_err(err, "%s: fsync failed (%s); the partial file was removed", h->tmp, strerror(errno));
     unlink(h->tmp);
-    return -1;
+    return NS_ERR_IO;
   }
   if (rename(h->tmp, h->path)) {
     ns_err(err, "%s: cannot rename to %s: %s", h->tmp, h->path, strerror(errno));
     unlink(h->tmp);
-    return -1;
+    return NS_ERR_IO;
   }
   sync_path(h->path, 1); /* best effort: some file systems refuse fsync on a directory */
-  return 0;
+  return NS_OK;
 }
 
 void io_abort(NsH5 *h) {
@@ -74,93 +84,116 @@ void io_abort(NsH5 *h) {
   if (h->tmp[0]) unlink(h->tmp);
 }
 
-int io_group(hid_t file, const char *group) {
-  if (!strcmp(group, "/") || io_exists(file, group)) return 0;
+int io_group(hid_t file, const char *group, NsError *err) {
+  if (!strcmp(group, "/") || io_exists(file, group)) return NS_OK;
   hid_t lcpl = H5Pcreate(H5P_LINK_CREATE);
   H5Pset_create_intermediate_group(lcpl, 1);
   hid_t g = H5Gcreate2(file, group, lcpl, H5P_DEFAULT, H5P_DEFAULT);
   H5Pclose(lcpl);
-  if (g < 0) return -1;
+  if (g < 0) {
+    char fn[4160];
+    ns_err(err, "%s: cannot create group %s (disk full, or a dataset of that name?)",
+           fname(file, fn, sizeof fn), group);
+    return NS_ERR_IO;
+  }
   H5Gclose(g);
-  return 0;
+  return NS_OK;
 }
 
 static int write_nd(hid_t file, const char *dset, hid_t mem_type, hid_t file_type,
-                    const void *v, int rank, const hsize_t *dims, const char *unit) {
+                    const void *v, int rank, const hsize_t *dims, const char *unit,
+                    NsError *err) {
+  char fn[4160];
   hid_t lcpl = H5Pcreate(H5P_LINK_CREATE);
   H5Pset_create_intermediate_group(lcpl, 1);
   hid_t space = H5Screate_simple(rank, dims, NULL);
   hid_t d = H5Dcreate2(file, dset, file_type, space, lcpl, H5P_DEFAULT, H5P_DEFAULT);
-  int rc = -1;
-  if (d >= 0) {
+  int rc = NS_ERR_IO;
+  if (d < 0) {
+    ns_err(err, "%s: cannot create dataset %s (%s)", fname(file, fn, sizeof fn), dset,
+           io_exists(file, dset) ? "it exists already" : "disk full?");
+  } else {
     size_t total = 1;
     for (int i = 0; i < rank; i++) total *= dims[i];
-    rc = (total == 0 || H5Dwrite(d, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, v) >= 0) ? 0 : -1;
+    rc = (total == 0 || H5Dwrite(d, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, v) >= 0) ? NS_OK
+                                                                                     : NS_ERR_IO;
+    if (rc)
+      ns_err(err, "%s: writing dataset %s (%zu values) failed (disk full?)",
+             fname(file, fn, sizeof fn), dset, total);
     H5Dclose(d);
   }
   H5Sclose(space);
   H5Pclose(lcpl);
-  if (rc == 0 && unit && *unit) rc = io_attr_str(file, dset, "unit", unit);
+  if (!rc && unit && *unit) rc = io_attr_str(file, dset, "unit", unit, err);
   return rc;
 }
 
-int io_write_f64(hid_t file, const char *dset, const double *v, size_t n, const char *unit) {
+int io_write_f64(hid_t file, const char *dset, const double *v, size_t n, const char *unit, NsError *err) {
   hsize_t dims[1] = {n};
-  return write_nd(file, dset, H5T_NATIVE_DOUBLE, H5T_IEEE_F64LE, v, 1, dims, unit);
+  return write_nd(file, dset, H5T_NATIVE_DOUBLE, H5T_IEEE_F64LE, v, 1, dims, unit, err);
 }
 int io_write_f64_2d(hid_t file, const char *dset, const double *v, size_t rows, size_t cols,
-                    const char *unit) {
+                    const char *unit, NsError *err) {
   hsize_t dims[2] = {rows, cols};
-  return write_nd(file, dset, H5T_NATIVE_DOUBLE, H5T_IEEE_F64LE, v, 2, dims, unit);
+  return write_nd(file, dset, H5T_NATIVE_DOUBLE, H5T_IEEE_F64LE, v, 2, dims, unit, err);
 }
-int io_write_i32(hid_t file, const char *dset, const int32_t *v, size_t n) {
+int io_write_i32(hid_t file, const char *dset, const int32_t *v, size_t n, NsError *err) {
   hsize_t dims[1] = {n};
-  return write_nd(file, dset, H5T_NATIVE_INT32, H5T_STD_I32LE, v, 1, dims, NULL);
+  return write_nd(file, dset, H5T_NATIVE_INT32, H5T_STD_I32LE, v, 1, dims, NULL, err);
 }
-int io_write_i16(hid_t file, const char *dset, const int16_t *v, size_t n) {
+int io_write_i16(hid_t file, const char *dset, const int16_t *v, size_t n, NsError *err) {
   hsize_t dims[1] = {n};
-  return write_nd(file, dset, H5T_NATIVE_INT16, H5T_STD_I16LE, v, 1, dims, NULL);
+  return write_nd(file, dset, H5T_NATIVE_INT16, H5T_STD_I16LE, v, 1, dims, NULL, err);
 }
-int io_write_u8(hid_t file, const char *dset, const uint8_t *v, size_t n) {
+int io_write_u8(hid_t file, const char *dset, const uint8_t *v, size_t n, NsError *err) {
   hsize_t dims[1] = {n};
-  return write_nd(file, dset, H5T_NATIVE_UINT8, H5T_STD_U8LE, v, 1, dims, NULL);
+  return write_nd(file, dset, H5T_NATIVE_UINT8, H5T_STD_U8LE, v, 1, dims, NULL, err);
 }
-int io_write_i64(hid_t file, const char *dset, const int64_t *v, size_t n) {
+int io_write_i64(hid_t file, const char *dset, const int64_t *v, size_t n, NsError *err) {
   hsize_t dims[1] = {n};
-  return write_nd(file, dset, H5T_NATIVE_INT64, H5T_STD_I64LE, v, 1, dims, NULL);
+  return write_nd(file, dset, H5T_NATIVE_INT64, H5T_STD_I64LE, v, 1, dims, NULL, err);
 }
 
 static hid_t open_obj(hid_t file, const char *obj) { return H5Oopen(file, obj, H5P_DEFAULT); }
 
-int io_attr_str(hid_t file, const char *obj, const char *name, const char *value) {
-  if (io_group(file, obj) < 0 && !io_exists(file, obj)) return -1;
+/* Attribute name of obj = value: written, or err says which file, object and attribute. */
+static int attr_write(hid_t file, const char *obj, const char *name, hid_t file_type,
+                      hid_t mem_type, const void *value, NsError *err) {
+  char fn[4160];
   hid_t o = open_obj(file, obj);
-  if (o < 0) return -1;
-  hid_t type = H5Tcopy(H5T_C_S1);
-  H5Tset_size(type, strlen(value) + 1);
-  H5Tset_strpad(type, H5T_STR_NULLTERM);
+  if (o < 0) {
+    ns_err(err, "%s: cannot open %s to write its attribute %s", fname(file, fn, sizeof fn), obj,
+           name);
+    return NS_ERR_IO;
+  }
   hid_t space = H5Screate(H5S_SCALAR);
   if (H5Aexists(o, name) > 0) H5Adelete(o, name);
-  hid_t a = H5Acreate2(o, name, type, space, H5P_DEFAULT, H5P_DEFAULT);
-  int rc = (a >= 0 && H5Awrite(a, type, value) >= 0) ? 0 : -1;
+  hid_t a = H5Acreate2(o, name, file_type, space, H5P_DEFAULT, H5P_DEFAULT);
+  int rc = (a >= 0 && H5Awrite(a, mem_type, value) >= 0) ? NS_OK : NS_ERR_IO;
+  if (rc)
+    ns_err(err, "%s: writing attribute %s of %s failed (disk full?)", fname(file, fn, sizeof fn),
+           name, obj);
   if (a >= 0) H5Aclose(a);
   H5Sclose(space);
-  H5Tclose(type);
   H5Oclose(o);
   return rc;
 }
 
-int io_attr_f64(hid_t file, const char *obj, const char *name, double value) {
-  hid_t o = open_obj(file, obj);
-  if (o < 0) return -1;
-  hid_t space = H5Screate(H5S_SCALAR);
-  if (H5Aexists(o, name) > 0) H5Adelete(o, name);
-  hid_t a = H5Acreate2(o, name, H5T_IEEE_F64LE, space, H5P_DEFAULT, H5P_DEFAULT);
-  int rc = (a >= 0 && H5Awrite(a, H5T_NATIVE_DOUBLE, &value) >= 0) ? 0 : -1;
-  if (a >= 0) H5Aclose(a);
-  H5Sclose(space);
-  H5Oclose(o);
+int io_attr_str(hid_t file, const char *obj, const char *name, const char *value, NsError *err) {
+  if (!io_exists(file, obj)) {
+    int rc = io_group(file, obj, err);
+    if (rc) return rc;
+  }
+  hid_t type = H5Tcopy(H5T_C_S1);
+  H5Tset_size(type, strlen(value) + 1);
+  H5Tset_strpad(type, H5T_STR_NULLTERM);
+  int rc = attr_write(file, obj, name, type, type, value, err);
+  H5Tclose(type);
   return rc;
+}
+
+int io_attr_f64(hid_t file, const char *obj, const char *name, double value, NsError *err) {
+  return attr_write(file, obj, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, &value, err);
 }
 
 /* ---- reading -------------------------------------------------------------------------- */
@@ -205,43 +238,73 @@ int io_exists(hid_t file, const char *obj) {
   return 1;
 }
 
-int io_read_f64(hid_t file, const char *dset, double **v, size_t *n) {
+int io_read_f64(hid_t file, const char *dset, double **v, size_t *n, NsError *err) {
+  char fn[4160];
   *v = NULL;
   *n = 0;
-  if (!io_exists(file, dset)) return -1;
+  if (!io_exists(file, dset)) {
+    ns_err(err, "%s: no dataset %s", fname(file, fn, sizeof fn), dset);
+    return NS_ERR_INPUT;
+  }
   hid_t d = H5Dopen2(file, dset, H5P_DEFAULT);
-  if (d < 0) return -1;
+  if (d < 0) {
+    ns_err(err, "%s: cannot open %s as a dataset (a group, or a corrupt file?)",
+           fname(file, fn, sizeof fn), dset);
+    return NS_ERR_INPUT;
+  }
   hid_t space = H5Dget_space(d);
   hssize_t npts = H5Sget_simple_extent_npoints(space);
-  int rc = -1;
-  if (npts >= 0) {
-    *v = malloc((size_t)(npts > 0 ? npts : 1) * sizeof(double));
-    if (*v && (npts == 0 || H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, *v) >= 0)) {
-      *n = (size_t)npts;
-      rc = 0;
-    } else {
-      free(*v);
-      *v = NULL;
-    }
+  int rc = NS_ERR_IO;
+  if (npts < 0) {
+    ns_err(err, "%s: cannot read the size of dataset %s (corrupt file?)",
+           fname(file, fn, sizeof fn), dset);
+  } else if (!(*v = malloc((size_t)(npts > 0 ? npts : 1) * sizeof(double)))) {
+    ns_err(err, "%s: out of memory reading dataset %s (%lld values)",
+           fname(file, fn, sizeof fn), dset, (long long)npts);
+    rc = NS_ERR_MEMORY;
+  } else if (npts > 0 && H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, *v) < 0) {
+    ns_err(err, "%s: cannot read dataset %s as numbers (truncated or corrupt file?)",
+           fname(file, fn, sizeof fn), dset);
+    free(*v);
+    *v = NULL;
+  } else {
+    *n = (size_t)npts;
+    rc = NS_OK;
   }
   H5Sclose(space);
   H5Dclose(d);
   return rc;
 }
 
-int io_read_attr_str(hid_t file, const char *obj, const char *name, char *buf, size_t len) {
+int io_read_attr_str(hid_t file, const char *obj, const char *name, char *buf, size_t len,
+                     NsError *err) {
+  char fn[4160];
   buf[0] = 0;
-  if (!io_exists(file, obj) || H5Aexists_by_name(file, obj, name, H5P_DEFAULT) <= 0) return -1;
+  if (!io_exists(file, obj) || H5Aexists_by_name(file, obj, name, H5P_DEFAULT) <= 0) {
+    ns_err(err, "%s: no attribute %s of %s", fname(file, fn, sizeof fn), name, obj);
+    return NS_ERR_INPUT;
+  }
   hid_t a = H5Aopen_by_name(file, obj, name, H5P_DEFAULT, H5P_DEFAULT);
-  if (a < 0) return -1;
+  if (a < 0) {
+    ns_err(err, "%s: cannot open attribute %s of %s (corrupt file?)", fname(file, fn, sizeof fn),
+           name, obj);
+    return NS_ERR_IO;
+  }
   hid_t type = H5Aget_type(a);
   size_t sz = H5Tget_size(type);
   char *tmp = malloc(sz + 1);
-  int rc = -1;
-  if (tmp && H5Aread(a, type, tmp) >= 0) {
+  int rc = NS_OK;
+  if (!tmp) {
+    ns_err(err, "%s: out of memory reading attribute %s of %s", fname(file, fn, sizeof fn), name,
+           obj);
+    rc = NS_ERR_MEMORY;
+  } else if (H5Aread(a, type, tmp) < 0) {
+    ns_err(err, "%s: cannot read attribute %s of %s as text (corrupt file?)",
+           fname(file, fn, sizeof fn), name, obj);
+    rc = NS_ERR_IO;
+  } else {
     tmp[sz] = 0;
     snprintf(buf, len, "%s", tmp);
-    rc = 0;
   }
   free(tmp);
   H5Tclose(type);
@@ -251,7 +314,7 @@ int io_read_attr_str(hid_t file, const char *obj, const char *name, char *buf, s
 
 typedef struct {
   char **names;
-  int n, cap;
+  int n, cap, nomem;
 } NameList;
 
 static herr_t collect_name(hid_t g, const char *name, const H5L_info_t *info, void *data) {
@@ -260,29 +323,40 @@ static herr_t collect_name(hid_t g, const char *name, const H5L_info_t *info, vo
   if (l->n == l->cap) {
     l->cap = l->cap ? 2 * l->cap : 16;
     char **nn = realloc(l->names, (size_t)l->cap * sizeof *nn);
-    if (!nn) return -1;
+    if (!nn) return l->nomem = 1, H5_ITER_ERROR;
     l->names = nn;
   }
   l->names[l->n] = strdup(name);
-  return l->names[l->n++] ? 0 : -1;
+  if (!l->names[l->n++]) return l->nomem = 1, H5_ITER_ERROR;
+  return H5_ITER_CONT;
 }
 
-int io_list(hid_t file, const char *group, char ***names, int *count) {
+int io_list(hid_t file, const char *group, char ***names, int *count, NsError *err) {
+  char fn[4160];
   NameList l = {0};
   *names = NULL, *count = 0;
-  if (!io_exists(file, group)) return -1;
+  if (!io_exists(file, group)) {
+    ns_err(err, "%s: no group %s", fname(file, fn, sizeof fn), group);
+    return NS_ERR_INPUT;
+  }
   hid_t g = H5Gopen2(file, group, H5P_DEFAULT);
-  if (g < 0) return -1;
+  if (g < 0) {
+    ns_err(err, "%s: cannot open %s as a group (a dataset, or a corrupt file?)",
+           fname(file, fn, sizeof fn), group);
+    return NS_ERR_INPUT;
+  }
   hsize_t idx = 0;
   /* Name order: groups written without creation-order tracking iterate by name. */
   herr_t rc = H5Literate(g, H5_INDEX_NAME, H5_ITER_INC, &idx, collect_name, &l);
   H5Gclose(g);
   if (rc < 0) {
+    ns_err(err, "%s: %s listing group %s", fname(file, fn, sizeof fn),
+           l.nomem ? "out of memory" : "cannot read the members (corrupt file?)", group);
     io_free_list(l.names, l.n);
-    return -1;
+    return l.nomem ? NS_ERR_MEMORY : NS_ERR_IO;
   }
   *names = l.names, *count = l.n;
-  return 0;
+  return NS_OK;
 }
 
 void io_free_list(char **names, int count) {

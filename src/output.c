@@ -28,60 +28,62 @@ void summary_free(NsSummary *s) {
   memset(s, 0, sizeof *s);
 }
 
-int output_write_scene(hid_t f, const Scene *s) {
+int output_write_scene(hid_t f, const Scene *s, NsError *err) {
   size_t n;
   const NsKey *k = scene_keys(&n);
   char name[160], val[NS_ERR_MAX * 2];
-  int rc = io_group(f, "/scene");
+  int rc = io_group(f, "/scene", err);
   for (size_t i = 0; i < n && !rc; i++) {
     snprintf(name, sizeof name, "%s.%s", k[i].section, k[i].key);
     scene_value_text(s, &k[i], val, sizeof val);
-    rc = io_attr_str(f, "/scene", name, val);
+    rc = io_attr_str(f, "/scene", name, val, err);
   }
   /* The whole resolved scene as INI text: `h5dump -a /scene/ini` gives a runnable scene. */
   char *text = NULL;
   size_t len = 0;
   FILE *m = open_memstream(&text, &len);
-  if (!m) return -1;
+  if (!m) {
+    ns_err(err, "out of memory for the scene text of the output");
+    return NS_ERR_MEMORY;
+  }
   scene_print(m, s);
   fclose(m);
-  if (!rc) rc = io_attr_str(f, "/scene", "ini", text);
-  if (!rc) rc = io_attr_str(f, "/scene", "nervesim_version", NS_VERSION);
+  if (!rc) rc = io_attr_str(f, "/scene", "ini", text, err);
+  if (!rc) rc = io_attr_str(f, "/scene", "nervesim_version", NS_VERSION, err);
   free(text);
   return rc;
 }
 
-int output_write_geometry(hid_t f, const Geometry *g) {
+int output_write_geometry(hid_t f, const Geometry *g, NsError *err) {
   const Grid *gr = &g->grid;
   const Patches *p = &g->patches;
   const Bundle *b = &g->bundle;
   int rc = 0;
-  rc |= io_write_f64(f, "/grid/xn", gr->xn, (size_t)gr->nx + 1, "m");
-  rc |= io_write_f64(f, "/grid/yn", gr->yn, (size_t)gr->ny + 1, "m");
-  rc |= io_write_f64(f, "/grid/zn", gr->zn, (size_t)gr->nz + 1, "m");
-  rc |= io_write_u8(f, "/grid/region", g->region, (size_t)gr->ncell);
-  rc |= io_write_i16(f, "/grid/owner", g->owner, (size_t)gr->ncell);
-  if (rc) return -1;
-  rc |= io_attr_str(f, "/grid", "layout", "cells x fastest: c = i + nx*(j + ny*k); region 0 ECM, "
-                    "1 ICM, 2 myelin (cut cells at internodes)");
-  rc |= io_attr_f64(f, "/grid", "nx", gr->nx);
-  rc |= io_attr_f64(f, "/grid", "ny", gr->ny);
-  rc |= io_attr_f64(f, "/grid", "nz", gr->nz);
+  if (!rc) rc = io_write_f64(f, "/grid/xn", gr->xn, (size_t)gr->nx + 1, "m", err);
+  if (!rc) rc = io_write_f64(f, "/grid/yn", gr->yn, (size_t)gr->ny + 1, "m", err);
+  if (!rc) rc = io_write_f64(f, "/grid/zn", gr->zn, (size_t)gr->nz + 1, "m", err);
+  if (!rc) rc = io_write_u8(f, "/grid/region", g->region, (size_t)gr->ncell, err);
+  if (!rc) rc = io_write_i16(f, "/grid/owner", g->owner, (size_t)gr->ncell, err);
+  if (!rc) rc = io_attr_str(f, "/grid", "layout", "cells x fastest: c = i + nx*(j + ny*k); region 0 ECM, "
+                    "1 ICM, 2 myelin (cut cells at internodes)", err);
+  if (!rc) rc = io_attr_f64(f, "/grid", "nx", gr->nx, err);
+  if (!rc) rc = io_attr_f64(f, "/grid", "ny", gr->ny, err);
+  if (!rc) rc = io_attr_f64(f, "/grid", "nz", gr->nz, err);
   size_t n = (size_t)p->n;
-  rc |= io_write_i32(f, "/patches/cell", p->cell, n);
-  rc |= io_write_i16(f, "/patches/fibre", p->fibre, n);
-  rc |= io_write_i32(f, "/patches/k", p->k, n);
-  rc |= io_write_u8(f, "/patches/is_node", p->is_node, n);
-  rc |= io_write_f64(f, "/patches/node_fraction", p->node_fraction, n, "1");
-  rc |= io_write_f64(f, "/patches/area", p->area, n, "m^2");
-  rc |= io_write_f64(f, "/patches/nx", p->nx, n, "1");
-  rc |= io_write_f64(f, "/patches/ny", p->ny, n, "1");
+  if (!rc) rc = io_write_i32(f, "/patches/cell", p->cell, n, err);
+  if (!rc) rc = io_write_i16(f, "/patches/fibre", p->fibre, n, err);
+  if (!rc) rc = io_write_i32(f, "/patches/k", p->k, n, err);
+  if (!rc) rc = io_write_u8(f, "/patches/is_node", p->is_node, n, err);
+  if (!rc) rc = io_write_f64(f, "/patches/node_fraction", p->node_fraction, n, "1", err);
+  if (!rc) rc = io_write_f64(f, "/patches/area", p->area, n, "m^2", err);
+  if (!rc) rc = io_write_f64(f, "/patches/nx", p->nx, n, "1", err);
+  if (!rc) rc = io_write_f64(f, "/patches/ny", p->ny, n, "1", err);
   size_t nf = (size_t)b->nfibre;
-  rc |= io_write_f64(f, "/fibres/cx", b->cx, nf, "m");
-  rc |= io_write_f64(f, "/fibres/cy", b->cy, nf, "m");
-  rc |= io_write_f64(f, "/fibres/diameter", b->diameter, nf, "m");
-  rc |= io_write_f64(f, "/fibres/r_mid", b->r_mid, nf, "m");
-  return rc ? -1 : 0;
+  if (!rc) rc = io_write_f64(f, "/fibres/cx", b->cx, nf, "m", err);
+  if (!rc) rc = io_write_f64(f, "/fibres/cy", b->cy, nf, "m", err);
+  if (!rc) rc = io_write_f64(f, "/fibres/diameter", b->diameter, nf, "m", err);
+  if (!rc) rc = io_write_f64(f, "/fibres/r_mid", b->r_mid, nf, "m", err);
+  return rc;
 }
 
 void output_geometry_summary(NsSummary *s, const Geometry *g) {
@@ -110,15 +112,15 @@ void output_geometry_summary(NsSummary *s, const Geometry *g) {
   }
 }
 
-int output_write_summary(hid_t f, const NsSummary *s) {
+int output_write_summary(hid_t f, const NsSummary *s, NsError *err) {
   char path[128], cols[NS_SUMMARY_MAXCOL * 49] = "";
-  int rc = io_group(f, "/summary");
+  int rc = io_group(f, "/summary", err);
   for (int i = 0; i < s->ncol && !rc; i++) {
     snprintf(path, sizeof path, "/summary/%s", s->name[i]);
-    rc = io_write_f64(f, path, s->col[i], (size_t)s->nrow, NULL);
+    rc = io_write_f64(f, path, s->col[i], (size_t)s->nrow, NULL, err);
     strcat(cols, i ? "," : "");
     strcat(cols, s->name[i]);
   }
-  if (!rc) rc = io_attr_str(f, "/summary", "columns", cols);
+  if (!rc) rc = io_attr_str(f, "/summary", "columns", cols, err);
   return rc;
 }

@@ -88,16 +88,16 @@ static void coupling_destroy(Coupling *c) {
   ns_free(c->vrest), ns_free(c->vref), ns_free(c->weight), ns_free(c->cell_volume);
 }
 
-static int snapshot(Run *r, double t_ms) {
-  int rc = 0;
+static int snapshot(Run *r, double t_ms, NsError *err) {
+  int rc = NS_OK;
   char path[64], tt[64];
-  if (r->e) rc |= elec_snapshot(r->e, r->out, r->nsnap, t_ms);
-  if (r->m) rc |= mechs_snapshot(r->m, r->out, r->nsnap);
+  if (r->e) rc = elec_snapshot(r->e, r->out, r->nsnap, t_ms, err);
+  if (r->m && !rc) rc = mechs_snapshot(r->m, r->out, r->nsnap, err);
   snprintf(path, sizeof path, "/fields/%06d", r->nsnap);
   snprintf(tt, sizeof tt, "%.9g", t_ms);
-  if (!rc) rc = io_attr_str(r->out, path, "time_ms_text", tt);
+  if (!rc) rc = io_attr_str(r->out, path, "time_ms_text", tt, err);
   r->nsnap++;
-  return rc ? NS_ERR_IO : NS_OK;
+  return rc;
 }
 
 /* Advance modules from step n to n+1 of length dt; the mechanics solves when its load moved. */
@@ -154,13 +154,12 @@ static int run_save(Run *r, const Scene *s, const SimOptions *o, double t_ms, Ns
   NsH5 h;
   if (io_create(&h, o->ckpt_path, 1, err)) return NS_ERR_IO;
   CkptIO io = {.file = h.file, .write = 1, .path = h.tmp, .err = err};
-  int rc = output_write_scene(h.file, s) || io_group(h.file, "/checkpoint") ||
-           io_attr_str(h.file, "/checkpoint", "format", CKPT_FORMAT) ||
-           io_attr_str(h.file, "/checkpoint", "output", o->out_path) ||
-           io_attr_f64(h.file, "/checkpoint", "step", (double)r->n) ||
-           io_attr_f64(h.file, "/checkpoint", "time_ms", t_ms);
-  if (rc) ns_err(err, "%s: writing the checkpoint failed (disk full?)", h.tmp);
-  rc = rc ? NS_ERR_IO : run_state_io(r, &io);
+  int rc = output_write_scene(h.file, s, err) || io_group(h.file, "/checkpoint", err) ||
+           io_attr_str(h.file, "/checkpoint", "format", CKPT_FORMAT, err) ||
+           io_attr_str(h.file, "/checkpoint", "output", o->out_path, err) ||
+           io_attr_f64(h.file, "/checkpoint", "step", (double)r->n, err) ||
+           io_attr_f64(h.file, "/checkpoint", "time_ms", t_ms, err);
+  rc = rc ? NS_ERR_IO : run_state_io(r, &io); /* err names the file and the dataset */
   /* the snapshots written so far live in the output's temporary file: keep a copy */
   if (!rc && io_exists(r->out, "/fields") &&
       H5Ocopy(r->out, "/fields", h.file, "/fields", H5P_DEFAULT, H5P_DEFAULT) < 0) {
@@ -246,7 +245,7 @@ int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const 
   if (!rc && o->resume <= 0) {
     if (r.e) elec_observe(r.e, 0.0, 1);
     if (r.m) mechs_observe(r.m, 0.0, 1);
-    if (snap_dt > 0) rc = snapshot(&r, 0.0);
+    if (snap_dt > 0) rc = snapshot(&r, 0.0, err);
   }
   for (long n = r.n; n < steps && !rc; n++) {
     double t = n * dt, t1 = (n + 1) * dt;
@@ -261,9 +260,8 @@ int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const 
     if (snap_dt > 0 && t1 >= r.next_snap * snap_dt - 1e-9 * dt) {
       r.next_snap = (long)floor(t1 / snap_dt + 1e-9) + 1;
       ns_timer_start(o->timers, tout);
-      rc = snapshot(&r, t1);
+      rc = snapshot(&r, t1, err); /* err names the file and the dataset */
       ns_timer_stop(o->timers, tout);
-      if (rc) snprintf(err->msg, sizeof err->msg, "writing a field snapshot failed (disk full?)");
     }
     r.n = n + 1;
     if ((n & 255) == 0) ns_progress_update(&pr, (double)n);
@@ -273,16 +271,14 @@ int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const 
     res->step = steps, res->t_ms = t_end;
     ns_progress_end(&pr);
     ns_timer_start(o->timers, tout);
-    if ((snap_dt == 0 && snapshot(&r, t_end)) || (r.e && elec_write(r.e, out)) ||
-        (r.m && mechs_write(r.m, out))) {
-      snprintf(err->msg, sizeof err->msg, "writing the results failed (disk full?)");
-      rc = NS_ERR_IO;
-    }
+    if (snap_dt == 0) rc = snapshot(&r, t_end, err); /* err names the file and the dataset */
+    if (!rc && r.e) rc = elec_write(r.e, out, err);
+    if (!rc && r.m) rc = mechs_write(r.m, out, err);
     ns_timer_stop(o->timers, tout);
     if (r.e) elec_summary(r.e, s, sum);
     if (r.m) mechs_summary(r.m, sum);
-    if (probes_paper(s, g, r.e, r.m, out, sum)) rc = NS_ERR_IO;
-    if (r.c.piezo && io_attr_f64(out, "/mechanics", "piezo_updates", (double)r.c.piezo_solves)) rc = NS_ERR_IO;
+    if (!rc) rc = probes_paper(s, g, r.e, r.m, out, sum, err);
+    if (!rc && r.c.piezo) rc = io_attr_f64(out, "/mechanics", "piezo_updates", (double)r.c.piezo_solves, err);
     if (o->report) {
       fprintf(o->report, "run: %ld steps of %.6g ms", steps, dt);
       if (r.m) {

@@ -559,7 +559,7 @@ void elec_observe(Elec *e, double t, int record) {
   }
 }
 
-int elec_write(const Elec *e, hid_t out) {
+int elec_write(const Elec *e, hid_t out, NsError *err) {
   char path[256];
   int rc = 0;
   for (int i = 0; i < e->nprobe && !rc; i++) {
@@ -567,22 +567,22 @@ int elec_write(const Elec *e, hid_t out) {
     for (int j = 0; j < NQ && !rc; j++) {
       snprintf(path, sizeof path, "/probes/f%d/%s", f + 1, QNAME[j]);
       rc = io_write_f64(out, path, e->samples + ((ptrdiff_t)i * NQ + j) * e->cap,
-                        (size_t)e->nsamp, QUNIT[j]);
+                        (size_t)e->nsamp, QUNIT[j], err);
     }
     snprintf(path, sizeof path, "/probes/f%d", f + 1);
-    rc |= io_attr_f64(out, path, "fibre", f + 1);
-    rc |= io_attr_f64(out, path, "z_um", 1e6 * e->cable.zc[e->probe_node[i]] / 100.0);
+    if (!rc) rc = io_attr_f64(out, path, "fibre", f + 1, err);
+    if (!rc) rc = io_attr_f64(out, path, "z_um", 1e6 * e->cable.zc[e->probe_node[i]] / 100.0, err);
     int ns = e->spk[i].count < SPIKE_CAP ? e->spk[i].count : SPIKE_CAP;
     snprintf(path, sizeof path, "/spikes/f%d/onset_ms", f + 1);
-    rc |= io_write_f64(out, path, e->spike_times + (ptrdiff_t)i * SPIKE_CAP, (size_t)ns, "ms");
+    if (!rc) rc = io_write_f64(out, path, e->spike_times + (ptrdiff_t)i * SPIKE_CAP, (size_t)ns, "ms", err);
   }
-  return rc ? -1 : 0;
+  return rc;
 }
 
-int elec_snapshot(const Elec *e, hid_t out, int index, double t_ms) {
+int elec_snapshot(const Elec *e, hid_t out, int index, double t_ms, NsError *err) {
   const Geometry *g = e->g;
   double *vc = ns_alloc_double(g->grid.ncell);
-  if (!vc) return -1;
+  if (!vc) return ns_err(err, "out of memory for field snapshot %d", index), NS_ERR_MEMORY;
   for (ptrdiff_t c = 0; c < g->grid.ncell; c++) {
     int k = (int)(c / ((ptrdiff_t)g->grid.nx * g->grid.ny));
     vc[c] = g->owner[c] >= 0 ? e->v[g->owner[c] * e->cable.ld + k] : 0.0;
@@ -590,7 +590,7 @@ int elec_snapshot(const Elec *e, hid_t out, int index, double t_ms) {
   (void)t_ms;
   char path[128];
   snprintf(path, sizeof path, "/fields/%06d/V_mV", index);
-  int rc = io_write_f64(out, path, vc, (size_t)g->grid.ncell, "mV");
+  int rc = io_write_f64(out, path, vc, (size_t)g->grid.ncell, "mV", err);
   ns_free(vc);
   return rc;
 }

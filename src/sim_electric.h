@@ -22,10 +22,10 @@ void elec_destroy(Elec *e);
 int elec_step(Elec *e, double t_ms, NsTimers *tm, NsError *err);
 /* Probe sampling, spike and conduction-velocity detection at time t_ms (after a step). */
 void elec_observe(Elec *e, double t_ms, int record);
-int elec_write(const Elec *e, hid_t out);
+int elec_write(const Elec *e, hid_t out, NsError *err); /* NsStatus; err names the dataset */
 /* Field snapshot /fields/<index>: V_mV per cell (the owning fibre's slice potential in ICM and
  * cut cells, 0 in the grounded ECM). */
-int elec_snapshot(const Elec *e, hid_t out, int index, double t_ms);
+int elec_snapshot(const Elec *e, hid_t out, int index, double t_ms, NsError *err);
 void elec_summary(const Elec *e, const Scene *s, NsSummary *sum);
 /* The stable-step report: every limit, the step chosen, the expected cost. */
 void elec_describe(FILE *f, const Scene *s, const Geometry *g);

@@ -308,7 +308,7 @@ int mechs_patch_strains(Mechs *m, double *eps_total, double *eps_plastic) {
   return 1;
 }
 
-int mechs_write(const Mechs *m, hid_t out) {
+int mechs_write(const Mechs *m, hid_t out, NsError *err) {
   char path[256];
   int rc = 0;
   /* probe datasets share /probes/f<N> with the electrical ones; time is written there once */
@@ -317,7 +317,7 @@ int mechs_write(const Mechs *m, hid_t out) {
       snprintf(path, sizeof path, "/probes/f%d/%s", m->probe_fibre[i] + 1, MQNAME[j]);
       if (j == MQ_T && io_exists(out, path)) continue;
       rc = io_write_f64(out, path, m->samples + ((ptrdiff_t)i * NMQ + j) * m->cap,
-                        (size_t)m->nsamp, MQUNIT[j]);
+                        (size_t)m->nsamp, MQUNIT[j], err);
     }
   const MechHistory *h = &m->st.hist;
   const struct { const char *name, *unit; const double *v; } cols[] = {
@@ -330,29 +330,31 @@ int mechs_write(const Mechs *m, hid_t out) {
       {"e_balance_J", "J", h->e_balance_J}};
   for (size_t c = 0; c < sizeof cols / sizeof cols[0] && !rc; c++) {
     snprintf(path, sizeof path, "/mechanics/history/%s", cols[c].name);
-    rc = io_write_f64(out, path, cols[c].v, (size_t)h->n, cols[c].unit);
+    rc = io_write_f64(out, path, cols[c].v, (size_t)h->n, cols[c].unit, err);
   }
-  if (!rc) rc = io_attr_f64(out, "/mechanics", "relaxation_sweeps", (double)m->sweeps);
-  if (!rc) rc = io_attr_f64(out, "/mechanics", "increments", (double)m->solves);
-  return rc ? -1 : 0;
+  if (!rc) rc = io_attr_f64(out, "/mechanics", "relaxation_sweeps", (double)m->sweeps, err);
+  if (!rc) rc = io_attr_f64(out, "/mechanics", "increments", (double)m->solves, err);
+  return rc;
 }
 
-int mechs_snapshot(const Mechs *m, hid_t out, int index) {
+int mechs_snapshot(const Mechs *m, hid_t out, int index, NsError *err) {
   const MechState *st = &m->st;
   ptrdiff_t nc = st->ncell, nn = st->nnode;
   double *ep = ns_alloc_double(nc), *vm = ns_alloc_double(nc), *u = ns_alloc_double(3 * nn);
-  int rc = -1;
-  if (ep && vm && u) {
+  int rc = NS_ERR_MEMORY;
+  if (!(ep && vm && u)) {
+    ns_err(err, "out of memory for field snapshot %d", index);
+  } else {
     mech_cell_outputs(st, ep, vm);
     for (ptrdiff_t n = 0; n < nn; n++) /* interleaved xyz for XDMF vectors */
       for (int a = 0; a < 3; a++) u[3 * n + a] = st->u[a * st->ns + n];
     char p[128];
     snprintf(p, sizeof p, "/fields/%06d/plastic_strain", index);
-    rc = io_write_f64(out, p, ep, (size_t)nc, "1");
+    rc = io_write_f64(out, p, ep, (size_t)nc, "1", err);
     snprintf(p, sizeof p, "/fields/%06d/von_mises_Pa", index);
-    if (!rc) rc = io_write_f64(out, p, vm, (size_t)nc, "Pa");
+    if (!rc) rc = io_write_f64(out, p, vm, (size_t)nc, "Pa", err);
     snprintf(p, sizeof p, "/fields/%06d/displacement_m", index);
-    if (!rc) rc = io_write_f64(out, p, u, (size_t)(3 * nn), "m");
+    if (!rc) rc = io_write_f64(out, p, u, (size_t)(3 * nn), "m", err);
   }
   ns_free(ep), ns_free(vm), ns_free(u);
   return rc;

@@ -21,8 +21,8 @@ int mechs_advance(Mechs *m, double t_ms, NsTimers *tm, NsError *err);
 int mechs_load_changes(const Mechs *m, double t0_ms, double t1_ms);
 /* Probe sampling at t_ms (record = store a sample) and summary tracking. */
 void mechs_observe(Mechs *m, double t_ms, int record);
-int mechs_write(const Mechs *m, hid_t out);
-int mechs_snapshot(const Mechs *m, hid_t out, int index);
+int mechs_write(const Mechs *m, hid_t out, NsError *err); /* NsStatus; err names the dataset */
+int mechs_snapshot(const Mechs *m, hid_t out, int index, NsError *err);
 void mechs_summary(const Mechs *m, NsSummary *sum);
 MechState *mechs_state(Mechs *m);
 /* Write or read the evolving state (checkpoint tables under /state/mechs and /state/mech). */

@@ -60,13 +60,13 @@ static double slice_z_um(const Geometry *g, int k) {
 }
 
 static int write_profiles(hid_t out, const Geometry *g, const ElecProfile *ep,
-                          const MechsProfile *mp, int f, const int k3[3]) {
+                          const MechsProfile *mp, int f, const int k3[3], NsError *err) {
   static const char *mname[MP_N] = {"ur_nm", "uz_nm", "Etot", "PE"};
   static const char *munit[MP_N] = {"nm", "nm", "1", "1"};
   const int nz = g->grid.nz;
   const int ns = ep ? ep->nsamp : mp->nsamp, cap = ep ? ep->cap : mp->cap;
   double *buf = malloc((size_t)nz * (size_t)(ns > 0 ? ns : 1) * sizeof(double));
-  if (!buf) return -1;
+  if (!buf) return ns_err(err, "out of memory for the profiles of fibre %d", f + 1), NS_ERR_MEMORY;
   char path[96], grp[48];
   snprintf(grp, sizeof grp, "/profiles/f%d", f + 1);
   int rc = 0;
@@ -77,17 +77,17 @@ static int write_profiles(hid_t out, const Geometry *g, const ElecProfile *ep,
       for (int s = 0; s < ns; s++)
         buf[(ptrdiff_t)k * ns + s] = src[((ptrdiff_t)f * nz + k) * cap + s];
     snprintf(path, sizeof path, "%s/%s", grp, q < 0 ? "V_mV" : mname[q]);
-    rc = io_write_f64_2d(out, path, buf, (size_t)nz, (size_t)ns, q < 0 ? "mV" : munit[q]);
+    rc = io_write_f64_2d(out, path, buf, (size_t)nz, (size_t)ns, q < 0 ? "mV" : munit[q], err);
   }
   free(buf);
   static const char *kname[3] = {"k_maxur", "k_maxuz", "k_maxV"};
   for (int i = 0; i < 3 && !rc; i++)
-    if (k3[i] >= 0) rc = io_attr_f64(out, grp, kname[i], k3[i]);
+    if (k3[i] >= 0) rc = io_attr_f64(out, grp, kname[i], k3[i], err);
   return rc;
 }
 
 int probes_paper(const Scene *s, const Geometry *g, const Elec *e, const Mechs *m, hid_t out,
-                 NsSummary *sum) {
+                 NsSummary *sum, NsError *err) {
   ElecProfile ep;
   MechsProfile mp;
   memset(&ep, 0, sizeof ep), memset(&mp, 0, sizeof mp);
@@ -95,7 +95,7 @@ int probes_paper(const Scene *s, const Geometry *g, const Elec *e, const Mechs *
   if (m) mp = mechs_profile(m);
   const double *t = e ? ep.time : m ? mp.time : NULL;
   const int n = e ? ep.nsamp : m ? mp.nsamp : 0, nz = g->grid.nz;
-  if (!t || n == 0) return 0;
+  if (!t || n == 0) return NS_OK;
   const double on = s->load.on_ms, off = s->load.off_ms;
   const int sl = loaded_sample(t, n, on, off);
   static const char *names[] = {"z_maxur_um", "disp_peak_load_nm", "disp_after_nm",
@@ -107,7 +107,8 @@ int probes_paper(const Scene *s, const Geometry *g, const Elec *e, const Mechs *
          C_EV, C_N };
   double *c[C_N];
   for (int j = 0; j < C_N; j++) {
-    if (!(c[j] = summary_col(sum, names[j]))) return -1;
+    if (!(c[j] = summary_col(sum, names[j])))
+      return ns_err(err, "no room or memory for summary column %s", names[j]), NS_ERR_MEMORY;
     for (int r = 0; r < sum->nrow; r++) c[j][r] = NAN;
   }
   int rc = 0;
@@ -145,8 +146,8 @@ int probes_paper(const Scene *s, const Geometry *g, const Elec *e, const Mechs *
       c[C_VV][f] = ep.v[base + (ptrdiff_t)kv * cap + sv], c[C_TV][f] = t[sv];
       if (m) c[C_EV][f] = mp.q[MP_ETOT][base + (ptrdiff_t)kv * cap + sv];
     }
-    rc = write_profiles(out, g, e ? &ep : NULL, m ? &mp : NULL, f, k3);
+    rc = write_profiles(out, g, e ? &ep : NULL, m ? &mp : NULL, f, k3, err);
   }
-  if (!rc) rc = io_write_f64(out, "/profiles/time_ms", t, (size_t)n, "ms");
-  return rc ? -1 : 0;
+  if (!rc) rc = io_write_f64(out, "/profiles/time_ms", t, (size_t)n, "ms", err);
+  return rc;
 }

@@ -9,6 +9,7 @@
 
 /* After the run: choose each fibre's maxur / maxuz / maxV slices, add their summary columns and
  * write /profiles/f<N>/{V_mV, ur_nm, uz_nm, Etot, PE} (slice x sample) and /profiles/time_ms.
- * e or m may be NULL (that module is off). Returns 0 or -1 (I/O or memory). */
+ * e or m may be NULL (that module is off). Returns an NsStatus (NS_ERR_IO, NS_ERR_MEMORY);
+ * err names the dataset or column. */
 int probes_paper(const Scene *s, const Geometry *g, const Elec *e, const Mechs *m, hid_t out,
-                 NsSummary *sum);
+                 NsSummary *sum, NsError *err);

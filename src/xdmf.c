@@ -74,12 +74,12 @@ int output_write_xdmf(const char *h5_path, hid_t f, const Geometry *g, NsError *
   FILE *x = fopen(tmp, "w");
   if (!x) {
     ns_err(err, "%s: cannot write the XDMF sidecar: %s", tmp, strerror(errno));
-    return -1;
+    return NS_ERR_IO;
   }
   fprintf(x, "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n  <Domain>\n");
   char **snaps = NULL;
   int ns = 0;
-  io_list(f, "/fields", &snaps, &ns);
+  io_list(f, "/fields", &snaps, &ns, NULL); /* none: no snapshots */
   if (ns == 0) {
     grid_block(x, h5, &g->grid, "bundle", -1);
     fprintf(x, "    </Grid>\n");
@@ -88,11 +88,11 @@ int output_write_xdmf(const char *h5_path, hid_t f, const Geometry *g, NsError *
     for (int s = 0; s < ns; s++) {
       char gp[256], tbuf[64];
       snprintf(gp, sizeof gp, "/fields/%s", snaps[s]);
-      io_read_attr_str(f, gp, "time_ms_text", tbuf, sizeof tbuf);
+      io_read_attr_str(f, gp, "time_ms_text", tbuf, sizeof tbuf, NULL);
       grid_block(x, h5, &g->grid, snaps[s], tbuf[0] ? atof(tbuf) : s);
       char **ds = NULL;
       int nd = 0;
-      io_list(f, gp, &ds, &nd);
+      io_list(f, gp, &ds, &nd, NULL);
       for (int d = 0; d < nd; d++) {
         char dp[512];
         snprintf(dp, sizeof dp, "%s/%s", gp, ds[d]);
@@ -108,7 +108,7 @@ int output_write_xdmf(const char *h5_path, hid_t f, const Geometry *g, NsError *
   if (fclose(x) || rename(tmp, xpath)) {
     ns_err(err, "%s: cannot write the XDMF sidecar", xpath);
     unlink(tmp);
-    return -1;
+    return NS_ERR_IO;
   }
-  return 0;
+  return NS_OK;
 }

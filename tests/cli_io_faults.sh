@@ -26,8 +26,20 @@ fi
 
 # a full disk: 64 KiB is far less than the output (about 0.5 MiB)
 msg=$(ulimit -f 64; trap '' XFSZ; "$NS" run "${S[@]}" -o "$T/full.h5" 2>&1); rc=$?
-if [ $rc -eq 3 ] && grep -qi "fail\|disk\|write" <<<"$msg" && [ ! -e "$T/full.h5" ] && [ ! -e "$T/full.h5.tmp" ]; then
+if [ $rc -eq 3 ] && grep -qi "fail\|disk\|write" <<<"$msg" && grep -q "full.h5" <<<"$msg" && [ ! -e "$T/full.h5" ] && [ ! -e "$T/full.h5.tmp" ]; then
   ok disk_full_no_output; else bad disk_full_no_output "rc=$rc $msg; $(ls "$T")"; fi
+
+# a dataset larger than HDF5's buffers fails in the write itself, not at the commit: the message
+# names the file and the dataset (it was the empty "nervesim: " for the t = 0 snapshot and for
+# the /profiles written after the run)
+msg=$(ulimit -f 64; trap '' XFSZ; "$NS" run "$ROOT/scenes/bundle_electrical.ini" --set scene.t_end_ms=0.2 \
+      --set grid.hz_um=1 --set output.snapshot_interval_ms=0.1 --quiet -o "$T/snap.h5" 2>&1); rc=$?
+if [ $rc -eq 3 ] && grep -q "snap.h5.tmp: writing dataset /fields/000000/V_mV" <<<"$msg" && [ ! -e "$T/snap.h5" ]; then
+  ok disk_full_snapshot_names_dataset; else bad disk_full_snapshot_names_dataset "rc=$rc $msg"; fi
+msg=$(ulimit -f 64; trap '' XFSZ; "$NS" run "${S[@]}" --set scene.t_end_ms=10 --set output.probe_interval_ms=0.01 \
+      -o "$T/prof.h5" 2>&1); rc=$?
+if [ $rc -eq 3 ] && grep -q "prof.h5.tmp: writing dataset /profiles/f1/V_mV" <<<"$msg" && [ ! -e "$T/prof.h5" ]; then
+  ok disk_full_profiles_names_dataset; else bad disk_full_profiles_names_dataset "rc=$rc $msg"; fi
 
 # an earlier complete output survives a --force rerun that fails on the full disk
 "$NS" run "${S[@]}" -o "$T/keep.h5" >/dev/null 2>&1; sum0=$(md5sum <"$T/keep.h5")

@@ -90,7 +90,7 @@ static Trace run_trace(const char *extra) {
   summary_init(&sum, 1);
   SimResult res;
   if (sim_run(&s, &g, h.file, &sum, &o, &res, &e)) fail_msg("%s", e.msg);
-  if (output_write_scene(h.file, &s) || io_commit(&h, &e)) fail_msg("write");
+  if (output_write_scene(h.file, &s, NULL) || io_commit(&h, &e)) fail_msg("write");
   Trace tr = {0};
   tr.z_maxuz = summary_col(&sum, "z_maxuz_um")[0];
   tr.disp_load = summary_col(&sum, "disp_peak_load_nm")[0];
@@ -99,9 +99,9 @@ static Trace run_trace(const char *extra) {
   tr.z_last = 0.5e6 * (g.grid.zn[g.grid.nz - 1] + g.grid.zn[g.grid.nz]);
   hid_t f = io_open_read(path, &e);
   size_t n;
-  if (f < 0 || io_read_f64(f, "/probes/f1/time_ms", &tr.t, &tr.n) ||
-      io_read_f64(f, "/probes/f1/V_mV", &tr.V, &n) || io_read_f64(f, "/probes/f1/ux_nm", &tr.ux, &n) ||
-      io_read_f64(f, "/probes/f1/E_Na_mV", &tr.ENa, &n))
+  if (f < 0 || io_read_f64(f, "/probes/f1/time_ms", &tr.t, &tr.n, NULL) ||
+      io_read_f64(f, "/probes/f1/V_mV", &tr.V, &n, NULL) || io_read_f64(f, "/probes/f1/ux_nm", &tr.ux, &n, NULL) ||
+      io_read_f64(f, "/probes/f1/E_Na_mV", &tr.ENa, &n, NULL))
     fail_msg("cannot read the probe");
   H5Fclose(f);
   unlink(path);

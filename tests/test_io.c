@@ -2,8 +2,11 @@
  * clear failures on foreign or truncated files. Also the grid index helper. */
 #include "ns_test.h"
 
+#include <signal.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include "nervesim/geometry.h"
@@ -38,8 +41,8 @@ static void test_commit_abort_force(void **st) {
   assert_int_equal(access(p, F_OK), -1); /* only the temporary exists while writing */
   assert_int_equal(access(tmp, F_OK), 0);
   double v[3] = {1, 2, 3};
-  assert_int_equal(io_write_f64(h.file, "/probes/x/V_mV", v, 3, "mV"), 0);
-  assert_int_equal(io_attr_str(h.file, "/scene", "scene.name", "t"), 0);
+  assert_int_equal(io_write_f64(h.file, "/probes/x/V_mV", v, 3, "mV", NULL), 0);
+  assert_int_equal(io_attr_str(h.file, "/scene", "scene.name", "t", NULL), 0);
   assert_int_equal(io_commit(&h, &e), 0);
   assert_int_equal(access(p, F_OK), 0);
   assert_int_equal(access(tmp, F_OK), -1);
@@ -53,12 +56,12 @@ static void test_commit_abort_force(void **st) {
   assert_true(f >= 0);
   double *r;
   size_t n;
-  assert_int_equal(io_read_f64(f, "/probes/x/V_mV", &r, &n), 0);
+  assert_int_equal(io_read_f64(f, "/probes/x/V_mV", &r, &n, NULL), 0);
   assert_int_equal(n, 3);
   assert_true(r[2] == 3);
   free(r);
   char unit[16];
-  assert_int_equal(io_read_attr_str(f, "/probes/x/V_mV", "unit", unit, sizeof unit), 0);
+  assert_int_equal(io_read_attr_str(f, "/probes/x/V_mV", "unit", unit, sizeof unit, NULL), 0);
   assert_string_equal(unit, "mV");
   H5Fclose(f);
   /* Unwritable directory. */
@@ -81,15 +84,15 @@ static void test_foreign_and_truncated(void **st) {
   NsH5 h;
   assert_int_equal(io_create(&h, q, 0, &e), 0);
   double big[4096] = {0};
-  io_attr_str(h.file, "/scene", "scene.name", "t");
-  io_write_f64(h.file, "/fields/0/V", big, 4096, "mV");
+  io_attr_str(h.file, "/scene", "scene.name", "t", NULL);
+  io_write_f64(h.file, "/fields/0/V", big, 4096, "mV", NULL);
   assert_int_equal(io_commit(&h, &e), 0);
   assert_int_equal(truncate(q, 2000), 0);
   hid_t r = io_open_read(q, &e);
   if (r >= 0) {
     double *v;
     size_t n;
-    int rc = io_read_f64(r, "/fields/0/V", &v, &n);
+    int rc = io_read_f64(r, "/fields/0/V", &v, &n, NULL);
     H5Fclose(r);
     if (rc == 0) free(v);
     assert_int_not_equal(rc, 0); /* if it opens at all, the data cannot be read */
@@ -109,34 +112,145 @@ static void test_scene_round_trip_through_file(void **st) {
   path_in(p, sizeof p, "scene.h5");
   NsH5 h;
   assert_int_equal(io_create(&h, p, 0, &e), 0);
-  assert_int_equal(output_write_scene(h.file, &s), 0);
+  assert_int_equal(output_write_scene(h.file, &s, NULL), 0);
   Geometry g;
   assert_int_equal(geometry_create(&g, &s, &e), 0);
-  assert_int_equal(output_write_geometry(h.file, &g), 0);
+  assert_int_equal(output_write_geometry(h.file, &g, NULL), 0);
   NsSummary sum;
   summary_init(&sum, g.bundle.nfibre);
   output_geometry_summary(&sum, &g);
-  assert_int_equal(output_write_summary(h.file, &sum), 0);
+  assert_int_equal(output_write_summary(h.file, &sum, NULL), 0);
   assert_int_equal(io_commit(&h, &e), 0);
   hid_t f = io_open_read(p, &e);
   assert_true(f >= 0);
   static char ini[1 << 16];
-  assert_int_equal(io_read_attr_str(f, "/scene", "ini", ini, sizeof ini), 0);
+  assert_int_equal(io_read_attr_str(f, "/scene", "ini", ini, sizeof ini, NULL), 0);
   scene_defaults(&back);
   assert_int_equal(scene_load_string(&back, ini, &e), 0);
   assert_true(back.bundle.diameter_um == 1.23456789);
   double *area;
   size_t n;
-  assert_int_equal(io_read_f64(f, "/patches/area", &area, &n), 0);
+  assert_int_equal(io_read_f64(f, "/patches/area", &area, &n, NULL), 0);
   assert_int_equal(n, (size_t)g.patches.n);
   assert_memory_equal(area, g.patches.area, n * sizeof(double));
   free(area);
   char cols[1024];
-  assert_int_equal(io_read_attr_str(f, "/summary", "columns", cols, sizeof cols), 0);
+  assert_int_equal(io_read_attr_str(f, "/summary", "columns", cols, sizeof cols, NULL), 0);
   assert_non_null(strstr(cols, "exact_area_um2"));
   H5Fclose(f);
   summary_free(&sum);
   geometry_destroy(&g);
+}
+
+static void assert_names(const NsError *e, const char *a, const char *b) {
+  if (!e->msg[0]) fail_msg("empty error message");
+  if (!strstr(e->msg, a)) fail_msg("message '%s' lacks '%s'", e->msg, a);
+  if (b && !strstr(e->msg, b)) fail_msg("message '%s' lacks '%s'", e->msg, b);
+}
+
+/* Failing io calls return the specific NsStatus (not -1) and a message naming the file and
+ * the dataset, group or attribute; err may be NULL. */
+static void test_error_status_and_messages(void **st) {
+  (void)st;
+  char p[128], tmp[160];
+  path_in(p, sizeof p, "err.h5");
+  snprintf(tmp, sizeof tmp, "%s.tmp", p);
+  NsH5 h;
+  NsError e = {{0}};
+  double v[3] = {1, 2, 3};
+  assert_int_equal(io_create(&h, p, 0, &e), NS_OK);
+  assert_int_equal(io_write_f64(h.file, "/a/x", v, 3, "mV", &e), NS_OK);
+  memset(&e, 0, sizeof e);
+  assert_int_equal(io_write_f64(h.file, "/a/x", v, 3, "mV", &e), NS_ERR_IO);
+  assert_names(&e, tmp, "/a/x");
+  memset(&e, 0, sizeof e);
+  assert_int_equal(io_attr_f64(h.file, "/nope", "k_maxV", 1.0, &e), NS_ERR_IO);
+  assert_names(&e, tmp, "k_maxV");
+  assert_names(&e, "/nope", NULL);
+  memset(&e, 0, sizeof e);
+  assert_int_equal(io_group(h.file, "/a/x/g", &e), NS_ERR_IO); /* under a dataset */
+  assert_names(&e, tmp, "/a/x/g");
+  assert_int_equal(io_attr_str(h.file, "/scene", "scene.name", "t", &e), NS_OK);
+  assert_int_equal(io_commit(&h, &e), NS_OK);
+  memset(&e, 0, sizeof e);
+  assert_int_equal(io_create(&h, p, 0, &e), NS_ERR_INPUT); /* exists, no force */
+  assert_names(&e, p, "exists");
+  memset(&e, 0, sizeof e);
+  assert_int_equal(io_create(&h, "/nonexistent-dir/x.h5", 1, &e), NS_ERR_IO);
+  assert_names(&e, "/nonexistent-dir/x.h5", NULL);
+  /* reading: missing objects are NS_ERR_INPUT naming the file and the object */
+  hid_t f = io_open_read(p, &e);
+  assert_true(f >= 0);
+  double *r = NULL;
+  size_t n = 7;
+  memset(&e, 0, sizeof e);
+  assert_int_equal(io_read_f64(f, "/b/y", &r, &n, &e), NS_ERR_INPUT);
+  assert_names(&e, p, "/b/y");
+  assert_null(r);
+  assert_int_equal(n, 0);
+  memset(&e, 0, sizeof e);
+  assert_int_equal(io_read_f64(f, "/a", &r, &n, &e), NS_ERR_INPUT); /* a group */
+  assert_names(&e, p, "/a");
+  char buf[32] = "x";
+  memset(&e, 0, sizeof e);
+  assert_int_equal(io_read_attr_str(f, "/a/x", "colour", buf, sizeof buf, &e), NS_ERR_INPUT);
+  assert_names(&e, p, "colour");
+  assert_string_equal(buf, "");
+  char **names = NULL;
+  int count = 5;
+  memset(&e, 0, sizeof e);
+  assert_int_equal(io_list(f, "/probes", &names, &count, &e), NS_ERR_INPUT);
+  assert_names(&e, p, "/probes");
+  assert_int_equal(count, 0);
+  assert_int_equal(io_list(f, "/a", &names, &count, &e), NS_OK);
+  assert_int_equal(count, 1);
+  io_free_list(names, count);
+  /* writing into a file opened read-only fails with NS_ERR_IO, naming file and object */
+  memset(&e, 0, sizeof e);
+  assert_int_equal(io_write_f64(f, "/profiles/time_ms", v, 3, "ms", &e), NS_ERR_IO);
+  assert_names(&e, p, "/profiles/time_ms");
+  memset(&e, 0, sizeof e);
+  assert_int_equal(io_attr_f64(f, "/a/x", "fibre", 1.0, &e), NS_ERR_IO);
+  assert_names(&e, p, "fibre");
+  /* NULL err is allowed */
+  assert_int_equal(io_read_f64(f, "/b/y", &r, &n, NULL), NS_ERR_INPUT);
+  assert_int_equal(io_write_f64(f, "/z", v, 3, NULL, NULL), NS_ERR_IO);
+  H5Fclose(f);
+}
+
+/* A full disk (a file-size limit: writes past it fail with EFBIG, as ENOSPC would) gives
+ * NS_ERR_IO and a message naming the file, never an empty one. In a child: the limit is
+ * per process. */
+static void test_disk_full_message(void **st) {
+  (void)st;
+  char p[128];
+  path_in(p, sizeof p, "diskfull.h5");
+  fflush(NULL);
+  pid_t pid = fork();
+  assert_true(pid >= 0);
+  if (pid == 0) {
+    signal(SIGXFSZ, SIG_IGN);
+    struct rlimit rl = {64 << 10, 64 << 10};
+    if (setrlimit(RLIMIT_FSIZE, &rl)) _exit(2);
+    NsH5 h;
+    NsError e = {{0}};
+    if (io_create(&h, p, 1, &e)) _exit(3);
+    size_t nv = 1 << 17; /* 1 MiB */
+    double *big = calloc(nv, sizeof *big);
+    int rc = io_write_f64(h.file, "/fields/000001/V_mV", big, nv, "mV", &e);
+    const char *what = "/fields/000001/V_mV";
+    if (rc == NS_OK) rc = io_commit(&h, &e), what = "disk full";
+    else io_abort(&h);
+    free(big);
+    int ok = rc == NS_ERR_IO && strstr(e.msg, p) && strstr(e.msg, what);
+    if (!ok) fprintf(stderr, "rc %d, message '%s'\n", rc, e.msg);
+    _exit(ok ? 0 : 1);
+  }
+  int status = 0;
+  assert_int_equal(waitpid(pid, &status, 0), pid);
+  assert_true(WIFEXITED(status));
+  assert_int_equal(WEXITSTATUS(status), 0);
+  assert_int_not_equal(access(p, F_OK), 0);
 }
 
 static void test_index_helper(void **st) {
@@ -166,6 +280,8 @@ int main(void) {
       cmocka_unit_test(test_commit_abort_force),
       cmocka_unit_test(test_foreign_and_truncated),
       cmocka_unit_test(test_scene_round_trip_through_file),
+      cmocka_unit_test(test_error_status_and_messages),
+      cmocka_unit_test(test_disk_full_message),
       cmocka_unit_test(test_index_helper),
   };
   return cmocka_run_group_tests(tests, setup, teardown);

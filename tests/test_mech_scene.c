@@ -37,16 +37,16 @@ static int run(const char *extra, double *ux, double *uz, double *xc, double *zc
   summary_init(&sum, 1);
   SimResult res;
   int rc = sim_run(&s, &g, h.file, &sum, &o, &res, err);
-  if (!rc) rc = output_write_scene(h.file, &s) || io_commit(&h, err);
+  if (!rc) rc = output_write_scene(h.file, &s, NULL) || io_commit(&h, err);
   else io_abort(&h);
   if (!rc) {
     hid_t f = io_open_read(path, err);
     double *a, *b;
     size_t n;
-    if (f < 0 || io_read_f64(f, "/probes/f1/ux_nm", &a, &n)) fail_msg("cannot read %s", path);
+    if (f < 0 || io_read_f64(f, "/probes/f1/ux_nm", &a, &n, NULL)) fail_msg("cannot read %s", path);
     *ux = a[n - 1];
     free(a);
-    if (io_read_f64(f, "/probes/f1/uz_nm", &b, &n)) fail_msg("cannot read uz");
+    if (io_read_f64(f, "/probes/f1/uz_nm", &b, &n, NULL)) fail_msg("cannot read uz");
     *uz = b[n - 1];
     free(b);
     H5Fclose(f);

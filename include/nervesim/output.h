@@ -21,12 +21,13 @@ int summary_init(NsSummary *s, int nrow);
 double *summary_col(NsSummary *s, const char *name);
 void summary_free(NsSummary *s);
 
-int output_write_scene(hid_t f, const Scene *s);
-int output_write_geometry(hid_t f, const Geometry *g);
+/* The writers return an NsStatus; err (NULL allowed) names the file and dataset on failure. */
+int output_write_scene(hid_t f, const Scene *s, NsError *err);
+int output_write_geometry(hid_t f, const Geometry *g, NsError *err);
 /* Per-fibre geometry columns: fibre, diameter_um, centre_x_um, centre_y_um, patches,
  * membrane_area_um2, exact_area_um2, myelinated_fraction. */
 void output_geometry_summary(NsSummary *s, const Geometry *g);
-int output_write_summary(hid_t f, const NsSummary *s);
+int output_write_summary(hid_t f, const NsSummary *s, NsError *err);
 /* XDMF sidecar (path + ".xdmf" with .h5 replaced) describing /grid and every /fields/<n>. */
 int output_write_xdmf(const char *h5_path, hid_t f, const Geometry *g, NsError *err);
 /* Remove the sidecar of h5_path (a run that failed after writing it). */
