@@ -1,4 +1,13 @@
-/* nervesim: shared definitions for every module (alignment, SIMD pragma, status codes). */
+/* nervesim: shared definitions for every module (alignment, SIMD pragma, status codes).
+ *
+ * Error convention: a function that can fail returns an NsStatus (declared int): NS_OK (0)
+ * on success, else the kind of failure (bad input, I/O, numerics, memory, internal,
+ * interrupted), so callers test `if (rc)` or `rc != NS_OK`, never `< 0` or `== -1`. It takes
+ * an `NsError *err` last and fills it (ns_err) on every failure with one line that names the
+ * file, key, value, dataset or place and what was expected; err may be NULL when the caller
+ * does not want the message. On success err is left as it was. Functions returning a handle
+ * (hid_t, pointer) signal failure with an invalid handle and fill err the same way;
+ * predicates (io_exists) return 0/1 and are not statuses. Kernels never print or exit(). */
 #pragma once
 
 #include <stddef.h>
@@ -15,7 +24,7 @@
 #define NS_PRAGMA(x) _Pragma(#x)
 #define NS_PRAGMA_SIMD NS_PRAGMA(omp simd)
 
-/* Status codes returned by kernels and modules; kernels never exit(). */
+/* Status codes returned by kernels and modules (see the convention above). */
 typedef enum {
   NS_OK = 0,
   NS_ERR_INPUT = 1,    /* bad scene, key, value or file */
@@ -31,7 +40,7 @@ typedef enum {
 typedef struct {
   char msg[NS_ERR_MAX];
 } NsError;
-/* printf-style; err may be NULL. */
+/* Fill err printf-style (truncated to NS_ERR_MAX); err may be NULL. */
 void ns_err(NsError *err, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 
 /* Round n up to a multiple of NS_PAD (leading dimension of padded SoA arrays). */
