@@ -5,7 +5,7 @@
  * interrupted), so callers test `if (rc)` or `rc != NS_OK`, never `< 0` or `== -1`. It takes
  * an `NsError *err` last and fills it (ns_err) on every failure with one line that names the
  * file, key, value, dataset or place and what was expected; err may be NULL when the caller
- * does not want the message. On success err is left as it was. Functions returning a handle
+ * does not want the message; after NS_OK its content means nothing. Functions returning a handle
  * (hid_t, pointer) signal failure with an invalid handle and fill err the same way;
  * predicates (io_exists) return 0/1 and are not statuses. Kernels never print or exit(). */
 #pragma once
