@@ -1,6 +1,6 @@
 /* Private: the one source of the membrane math, included by kernels/membrane_hh.c (strict
  * IEEE) and kernels/membrane_hh_fast.c (fast-math, libmvec exp) with MHH_SUFFIX set.
- * HH rates: physics.md (c) [C ModelDB 144481 CLSRanvier.f]; strain law (d1) [C ModelDB 168861];
+ * HH rates: docs/model.md (c) [C ModelDB 144481 CLSRanvier.f]; strain law (d1) [C ModelDB 168861];
  * CLS (c) [C ModelDB 144481]. Units: mV, ms, mS/cm^2, uA/cm^2. */
 #ifndef MHH_SUFFIX
 #error "define MHH_SUFFIX before including membrane_hh_body.h"

@@ -43,7 +43,7 @@ static Fibre3 run_reduced(const char *size, const char *load, const char *ac) {
 
 /* "Fibres and bundles are stronger under compression than elongation": 192 kPa leaves no
  * plastic strain and a total strain orders of magnitude below a 30 % stretch, which yields
- * (E = 1 GPa: 192 kPa is an elastic strain of 1.9e-4, physics.md f 12). */
+ * (E = 1 GPa: 192 kPa is an elastic strain of 1.9e-4, docs/model.md f 12). */
 static void test_stronger_in_compression(void **st) {
   (void)st;
   Fibre3 p = run_reduced("bundle.size=small", "load.pressure_kPa=192", "membrane.AC=0");

@@ -1,5 +1,5 @@
-/* nervesim kernel interface: coupling kernels (kernels/couple.c) between the membrane patches and the solid (DESIGN §2,
- * physics.md d2): the piezoelectric thickness change of each patch as an eigenstrain of its
+/* nervesim kernel interface: coupling kernels (kernels/couple.c) between the membrane patches and the solid (docs/design.md §2,
+ * docs/model.md d2): the piezoelectric thickness change of each patch as an eigenstrain of its
  * cut cell, and the membrane strains the channels see. */
 #pragma once
 
@@ -10,7 +10,7 @@
 
 /* Piezo eigenstrain. Patch p (area A_p, unit normal n_p in the x-y plane, active weight w_p =
  * its node fraction in myelinated fibres, 1 otherwise) thins by dt_p = -kappa (V_p - Vrest_p)
- * (kappa in nm/mV; 1 nm per 100 mV on 3 nm, thinning on depolarisation, physics.md d2). It acts
+ * (kappa in nm/mV; 1 nm per 100 mV on 3 nm, thinning on depolarisation, docs/model.md d2). It acts
  * through the thickness only: eig(cell) += (w_p dt_p A_p / V_cell) n_p (x) n_p, so that the
  * eigenstrain's volume integral over the cell equals the thickness change times the area.
  * eig is 6 x cs (xx yy zz yz xz xy); the cut cells' entries are overwritten (zeroed, then
