@@ -172,7 +172,7 @@ static const NsKey KEYS[] = {
      "strain stays) or drive it back to zero"},
     {"mechanics", "solver", NS_KEY_ENUM, OFF(mechanics.solver), "cg", 0, 0, "relax|fas|cg", "",
      "quasistatic solver: damped dynamic relaxation, FAS multigrid (grid-independent V-cycles, "
-     "Galerkin coarse levels; slower than cg here: perf/FAS.md), or nonlinear conjugate "
+     "Galerkin coarse levels; slower than cg here: docs/studies/fas.md), or nonlinear conjugate "
      "gradients preconditioned by the Gershgorin masses"},
     {"mechanics", "elastic_increment", NS_KEY_DOUBLE, OFF(mechanics.elastic_increment), "1",
      1e-6, 1, NULL, "load", "largest load-factor step while no cell yields (path-independent)"},
@@ -214,7 +214,7 @@ static const NsKey KEYS[] = {
      "Young's modulus of every layer [U: seed]"},
     {"material", "nu", NS_KEY_DOUBLE, OFF(material.nu), "0.499", -0.99, 0.4999, NULL, "",
      "Poisson's ratio: near-incompressibility as a measured knob (0.499: docs/model.md b; 0.49 "
-     "puts 2 % error on the membrane's areal strain under stretch, perf/WP_COUPLING.md)"},
+     "puts 2 % error on the membrane's areal strain under stretch, docs/studies/wp-coupling.md)"},
     {"material", "density_kg_m3", NS_KEY_DOUBLE, OFF(material.density_kg_m3), "1000", 1e-6, 1e6,
      NULL, "kg/m^3", "density (dynamic mode) [R]"},
     {"material", "hardening", NS_KEY_ENUM, OFF(material.hardening), "abaqus", 0, 0,
@@ -244,7 +244,7 @@ static const NsKey KEYS[] = {
      "(no return mapping; measured error in README decisions); true: full J2 return in it too"},
 
     {"numerics", "dt_us", NS_KEY_DOUBLE, OFF(numerics.dt_us), "5", 1e-6, 1e6, NULL, "us",
-     "membrane (electrical) time step (5 us: <= 0.5 mV on fibre #3 in every work-precision scene with trbdf2, perf/WORKPRECISION.md)"},
+     "membrane (electrical) time step (5 us: <= 0.5 mV on fibre #3 in every work-precision scene with trbdf2, docs/studies/work-precision.md)"},
     {"numerics", "gate_scheme", NS_KEY_ENUM, OFF(numerics.gate_scheme), "rl", 0, 0, "rl|fe|rl2",
      "", "gates: Rush-Larsen, forward Euler, or the Strang-split second-order variant"},
     {"numerics", "fast_kernels", NS_KEY_BOOL, OFF(numerics.fast_kernels), "true", 0, 1, NULL, "",
