@@ -31,7 +31,8 @@
 #include <string.h>
 #include <time.h>
 
-#include "nervesim/cable.h"
+/* Benchmarks the module's internals (its CableOp, halo, dt_expl): the private header. */
+#include "../src/electric/cable_impl.h"
 
 #define REPS 9
 
@@ -121,7 +122,7 @@ static void bench_case(const Case *cs, int threads, double bw) {
   cfg.ephaptic = cs->eph; cfg.ecm_area_cm2 = cs->scene ? 2e-9 : 1e-6; cfg.rho_e_ohm_cm = 70.0;
   Cable c;
   NsError err;
-  if (cable_create(&c, &cfg, &err)) { printf("# %s\n", err.msg); exit(1); }
+  if (cable_init(&c, &cfg, &err)) { printf("# %s\n", err.msg); exit(1); }
   const ptrdiff_t nn = (ptrdiff_t)cs->nf * c.ld, items = (ptrdiff_t)cs->nf * cs->n;
   double *v = cable_alloc_field(&c), *src = cable_alloc_field(&c), *y1 = cable_alloc_field(&c),
          *y0 = cable_alloc_field(&c), *my0 = cable_alloc_field(&c), *chk = cable_alloc_field(&c);
@@ -192,7 +193,7 @@ static void bench_case(const Case *cs, int threads, double bw) {
          bytes / per / bw, verified, bytes, cs->eph && cs->stage >= K_BE ? "flops" : "bandwidth");
   fflush(stdout);
   ns_free(v); ns_free(src); ns_free(y1); ns_free(y0); ns_free(my0); ns_free(chk);
-  cable_destroy(&c);
+  cable_fini(&c);
   free(hz);
 }
 

@@ -10,7 +10,7 @@
 
 #include "nervesim/common.h"
 #include "nervesim/kernels/couple.h"
-#include "sim_electric.h"
+#include "electric/elec.h"
 #include "sim_mech.h"
 #include "sim_probes.h"
 
@@ -45,6 +45,7 @@ typedef struct {
   int piezo, strain;
   double kappa_nm_per_mV, tol_mV;
   double *vrest, *vref, *weight, *cell_volume; /* per patch, per cell */
+  double *eps, *eps_pl;                        /* per patch: the solid's strains */
   long piezo_solves;
 } Coupling;
 
@@ -69,7 +70,9 @@ static int coupling_create(Run *r, const Scene *s, const Geometry *g) {
   ptrdiff_t np = g->patches.n, nc = g->grid.ncell;
   c->vrest = ns_alloc_double(np), c->vref = ns_alloc_double(np);
   c->weight = ns_alloc_double(np), c->cell_volume = ns_alloc_double(nc);
-  if (!c->vrest || !c->vref || !c->weight || !c->cell_volume) return NS_ERR_MEMORY;
+  c->eps = ns_alloc_double(np), c->eps_pl = ns_alloc_double(np);
+  if (!c->vrest || !c->vref || !c->weight || !c->cell_volume || !c->eps || !c->eps_pl)
+    return NS_ERR_MEMORY;
   const double *v = elec_patch_voltage(r->e);
   for (ptrdiff_t p = 0; p < np; p++) {
     c->vrest[p] = c->vref[p] = v[p];
@@ -86,6 +89,7 @@ static int coupling_create(Run *r, const Scene *s, const Geometry *g) {
 
 static void coupling_destroy(Coupling *c) {
   ns_free(c->vrest), ns_free(c->vref), ns_free(c->weight), ns_free(c->cell_volume);
+  ns_free(c->eps), ns_free(c->eps_pl);
 }
 
 static int snapshot(Run *r, double t_ms) {
@@ -124,8 +128,7 @@ static int advance(Run *r, double t, double t1, NsTimers *tm, NsError *err) {
   }
   if (!rc && solve) rc = mechs_advance(r->m, t1, tm, err);
   if (!rc && solve && c->strain) {
-    MembraneState *ms = elec_membrane(r->e);
-    mechs_patch_strains(r->m, ms->eps, ms->eps_pl);
+    if (mechs_patch_strains(r->m, c->eps, c->eps_pl)) elec_set_patch_strains(r->e, c->eps, c->eps_pl);
     elec_update_trauma(r->e);
   }
   return rc;

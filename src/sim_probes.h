@@ -4,7 +4,7 @@
 #include "nervesim/geometry.h"
 #include "nervesim/io.h"
 #include "nervesim/output.h"
-#include "sim_electric.h"
+#include "electric/elec.h"
 #include "sim_mech.h"
 
 /* After the run: choose each fibre's maxur / maxuz / maxV slices, add their summary columns and

@@ -12,7 +12,8 @@
 #include <cmocka.h>
 #include <gsl/gsl_eigen.h>
 
-#include "nervesim/cable.h"
+/* Tests the module's internals: the private header gives struct Cable (coefficients gf/invc, dt_expl, the CableOp) and cable_init/cable_fini. */
+#include "../src/electric/cable_impl.h"
 
 static const double PI = 3.14159265358979323846;
 static const double A_UM = 238.0, RI = 35.4, CM = 1.0;
@@ -30,7 +31,7 @@ static void make(Cable *c, int nf, int n, double L_cm, int passive, CableEnd e0,
   cfg.gm_mS_cm2 = passive ? gmbuf : NULL;
   cfg.end0 = e0; cfg.end1 = e1;
   NsError err;
-  assert_int_equal(cable_create(c, &cfg, &err), NS_OK);
+  assert_int_equal(cable_init(c, &cfg, &err), NS_OK);
 }
 
 static double diffusivity(void) { return A_UM * 1e-4 / (2.0 * RI * CM) * 1e3; } /* cm^2/ms */
@@ -76,7 +77,7 @@ static void test_eigenmode_decay(void **st) {
     assert_true(fabs(r_fe / ld - 1) < 1e-3);
     assert_true(fabs(r_fe / lc - 1) < 5e-3);
     assert_true(fabs(r_rk / lc - 1) < 5e-3);
-    cable_destroy(&c);
+    cable_fini(&c);
   }
 }
 
@@ -95,7 +96,7 @@ static double gauss_error(int n) {
   for (int k = 0; k < n; k++)
     e = fmax(e, fabs(v[k] - s0 / sqrt(s2) * exp(-pow(c.zc[k] - L / 2, 2) / (2 * s2))));
   ns_free(v);
-  cable_destroy(&c);
+  cable_fini(&c);
   return e;
 }
 
@@ -126,7 +127,7 @@ static void make_graded(Cable *c, int passive, int stages) {
   cfg.nf = 1; cfg.n = n; cfg.hz_m = g_hz; cfg.ri_ohm_cm = g_ri; cfg.radius_um = g_rad;
   cfg.cm_uF_cm2 = g_cm; cfg.gm_mS_cm2 = passive ? g_gm : NULL; cfg.rkl2_stages = stages;
   NsError err;
-  assert_int_equal(cable_create(c, &cfg, &err), NS_OK);
+  assert_int_equal(cable_init(c, &cfg, &err), NS_OK);
 }
 
 /* Eigen-decomposition of the symmetric A = C^-1/2 L C^-1/2 (GSL), ascending. For
@@ -192,7 +193,7 @@ static void test_rkl2_order(void **st) {
   make_graded(&c0, 1, 0);
   const double T = 2.0, dtmax = 0.2;
   const int s = cable_rkl2_stages(dtmax, c0.dt_expl);
-  cable_destroy(&c0);
+  cable_fini(&c0);
   Cable c;
   make_graded(&c, 1, s); /* fixed stage count: only dt changes between the three runs */
   double u0[64], src[64], ex[64];
@@ -204,7 +205,7 @@ static void test_rkl2_order(void **st) {
   printf("RKL2 (s=%d fixed, dt_expl=%.3e ms): max err %.3e %.3e %.3e at dt = 0.2/0.1/0.05 ms, "
          "order %.3f %.3f\n", s, c.dt_expl, e[0], e[1], e[2], p1, p2);
   assert_true(fabs(p1 - 2) < 0.25 && fabs(p2 - 2) < 0.25);
-  cable_destroy(&c);
+  cable_fini(&c);
   /* small steps: RKL2 (auto s) and explicit agree with each other and the exact solution */
   make_graded(&c, 1, 0);
   int sa;
@@ -212,7 +213,7 @@ static void test_rkl2_order(void **st) {
   const double ef = run_err(&c, u0, src, ex, T, (int)ceil(T / (0.9 * c.dt_expl)), CABLE_EXPLICIT, NULL);
   printf("dt = 10 us: RKL2 (s=%d) err %.3e, explicit (dt = 0.9 limit) err %.3e mV\n", sa, er, ef);
   assert_true(er < 1e-4 && ef < 2e-2); /* FE is first order: its O(dt) error dominates */
-  cable_destroy(&c);
+  cable_fini(&c);
 }
 
 static void test_rkl2_stability_bound(void **st) {
@@ -234,7 +235,7 @@ static void test_rkl2_stability_bound(void **st) {
   assert_int_equal(cable_rkl2_stages(c.dt_expl * 27.0, c.dt_expl), 10); /* 27 = (100+10-2)/4 */
   assert_int_equal(cable_rkl2_stages(c.dt_expl * 27.01, c.dt_expl), 11);
   ns_free(v);
-  cable_destroy(&c);
+  cable_fini(&c);
 }
 
 static void test_stability_limit(void **st) {
@@ -265,7 +266,7 @@ static void test_stability_limit(void **st) {
   printf("unchecked 1.05x limit, 300 steps: max |V-rest| %.3e (grows)\n", mx);
   assert_true(mx > 1e6);
   ns_free(v);
-  cable_destroy(&c);
+  cable_fini(&c);
   /* graded two-material cable: same refusal on its own limit */
   make_graded(&c, 1, 0);
   v = cable_alloc_field(&c);
@@ -273,7 +274,7 @@ static void test_stability_limit(void **st) {
   assert_int_equal(cable_step(&c, v, NULL, 1.05 * c.dt_expl, CABLE_EXPLICIT, NULL, &err), NS_ERR_NUMERIC);
   assert_int_equal(cable_step(&c, v, NULL, 0.95 * c.dt_expl, CABLE_EXPLICIT, NULL, &err), NS_OK);
   ns_free(v);
-  cable_destroy(&c);
+  cable_fini(&c);
 }
 
 static void test_charge_conservation(void **st) {
@@ -306,7 +307,7 @@ static void test_charge_conservation(void **st) {
            dqi, 2.2e-16 * ops);
     assert_true(dq < 2.2e-16 * ops && dqi < 2.2e-16 * ops); /* ~1 ulp per operator application */
     ns_free(v); ns_free(src);
-    cable_destroy(&c);
+    cable_fini(&c);
   }
 }
 
@@ -367,7 +368,7 @@ static void test_theta_order(void **st) {
   assert_true(db < 1.1 * ebe * (T / N) / 0.2); /* BE: its O(dt) error, scaled from dt = 0.2 */
   assert_true(dc < 2e-5 && dtr < 2e-5 && er < 1e-5);
   ns_free(vr); ns_free(vb); ns_free(vc); ns_free(vt);
-  cable_destroy(&c);
+  cable_fini(&c);
 }
 
 /* At 1e4 x the explicit limit: the stiffest sealed mode cos(pi (n-1)(k+1/2)/n) is damped by
@@ -440,7 +441,7 @@ static void test_implicit_stability(void **st) {
     if (!mi) assert_true(mono);
   }
   ns_free(v);
-  cable_destroy(&c);
+  cable_fini(&c);
 }
 
 /* Steady point injection at the sealed end node (x = h/2) of a sealed passive cable. */
@@ -459,7 +460,7 @@ static double injection_error(int n, double *vnum, double *vex) {
   *vex = I_nA * 1e-3 * ra * lam * cosh((L - x) / lam) / sinh(L / lam) * 1e-3;
   *vnum = v[0] - c.op.v_bc;
   ns_free(v); ns_free(src);
-  cable_destroy(&c);
+  cable_fini(&c);
   return fabs(*vnum - *vex);
 }
 

@@ -13,7 +13,8 @@
 #include <string.h>
 #include <cmocka.h>
 
-#include "nervesim/cable.h"
+/* Tests the module's internals: the private header gives struct Cable (coefficients, ephaptic alpha, dt_expl) and cable_init/cable_fini. */
+#include "../src/electric/cable_impl.h"
 
 static const double PI = 3.14159265358979323846;
 enum { NF = 4, N = 200 };
@@ -34,7 +35,7 @@ static void make_bundle(Cable *c, int nf, int n, int eph, double rho_e, int pass
   cfg.ephaptic = eph; cfg.rho_e_ohm_cm = rho_e;
   cfg.ecm_area_cm2 = 0.5 * PI * (16 + 25 + 36 + 49) * 1e-8;
   NsError err;
-  assert_int_equal(cable_create(c, &cfg, &err), NS_OK);
+  assert_int_equal(cable_init(c, &cfg, &err), NS_OK);
 }
 
 static void stim_spec(CableStimSpec *sp, int fibre) {
@@ -81,7 +82,7 @@ static void test_ephaptic_off_independent(void **st) {
     assert_memory_equal(vb + 2 * b.ld, v1, N * sizeof(double)); /* bit-identical */
     for (int k = 0; k < N; k++) assert_true(vb[k] == b.op.v_bc); /* others untouched */
     ns_free(vb); ns_free(v1);
-    cable_destroy(&b); cable_destroy(&one);
+    cable_fini(&b); cable_fini(&one);
   }
 }
 
@@ -101,7 +102,7 @@ static void test_ephaptic_charge_and_sign(void **st) {
   /* within one fibre the 1D N+1 line only moves charge along z: each fibre keeps its own */
   assert_true(fabs(cable_charge(&c, v, 0) - q0[0]) < 1e-12 * scale);
   ns_free(v);
-  cable_destroy(&c);
+  cable_fini(&c);
   /* Sign: current enters fibre #3 at the stimulus and returns along the shared line towards
    * it, so phi_e is lowest there (a cathode): neighbours are depolarised opposite the
    * stimulus and hyperpolarised on the flanks, with zero net charge. */
@@ -119,7 +120,7 @@ static void test_ephaptic_charge_and_sign(void **st) {
   assert_true(dc > 1e-4 && df < -1e-5 && abs(kmin - N / 2) > 5);
   assert_true(phi[N / 2] < phi[0]);
   ns_free(v);
-  cable_destroy(&c);
+  cable_fini(&c);
 }
 
 static void test_ephaptic_grounded_limit(void **st) {
@@ -139,13 +140,13 @@ static void test_ephaptic_grounded_limit(void **st) {
     d[i] = 0.0;
     for (ptrdiff_t j = 0; j < NF * c.ld; j++) d[i] = fmax(d[i], fabs(v[j] - vg[j]));
     ns_free(v);
-    cable_destroy(&c);
+    cable_fini(&c);
   }
   printf("ephaptic -> grounded as r_e -> 0: max diff %.3e (rho_e 1e-2), %.3e (1e-3), ratio %.2f\n",
          d[0], d[1], d[0] / d[1]);
   assert_true(fabs(d[0] / d[1] - 10.0) < 0.5);
   ns_free(vg);
-  cable_destroy(&g);
+  cable_fini(&g);
 }
 
 static void test_ephaptic_stability(void **st) {
@@ -179,7 +180,7 @@ static void test_ephaptic_stability(void **st) {
   printf("ephaptic explicit vs RKL2 (dt 10 us) at 0.4 ms: max diff %.3e mV\n", e);
   assert_true(e < 1e-2);
   ns_free(v); ns_free(w);
-  cable_destroy(&c); cable_destroy(&g);
+  cable_fini(&c); cable_fini(&g);
 }
 
 /* Implicit ephaptic steps (block Thomas, nf x nf pivots): agree with the explicit ephaptic
@@ -210,7 +211,7 @@ static void test_ephaptic_implicit(void **st) {
          "%.3e\n", nfe, d[0], d[1], d[0] / d[1], d[2], r1, d1);
   assert_true(fabs(d[0] / d[1] - 2.0) < 0.2 && d[1] < 1e-2 && d[2] < 1e-4);
   assert_true(d1 < 1e-2 * r1);
-  cable_destroy(&c);
+  cable_fini(&c);
   /* charge: no leak, a step 1e3 x the limit */
   make_bundle(&c, NF, N, 1, 70.0, 0, 0);
   srand(9);
@@ -237,7 +238,7 @@ static void test_ephaptic_implicit(void **st) {
     assert_int_equal(cable_step(&c, vi, NULL, 1e4 * c.dt_expl, CABLE_IMPLICIT, NULL, &err), NS_OK);
   for (ptrdiff_t j = 0; j < NF * c.ld; j++) e1 += c.cap[j] * pow(vi[j] - c.op.v_bc, 2);
   assert_true(e1 <= e0);
-  cable_destroy(&c);
+  cable_fini(&c);
   /* r_e -> 0: the block solve tends to the grounded per-fibre solve, linearly in r_e */
   Cable g;
   make_bundle(&g, NF, N, 0, 0, 1, 0);
@@ -249,12 +250,12 @@ static void test_ephaptic_implicit(void **st) {
     run(&c, vi, 2, 0.01, 40, CABLE_IMPLICIT);
     d[i] = 0.0;
     for (ptrdiff_t j = 0; j < NF * c.ld; j++) d[i] = fmax(d[i], fabs(vi[j] - ve[j]));
-    cable_destroy(&c);
+    cable_fini(&c);
   }
   printf("ephaptic BE -> grounded BE as r_e -> 0: max diff %.3e, %.3e, ratio %.2f\n", d[0], d[1],
          d[0] / d[1]);
   assert_true(fabs(d[0] / d[1] - 10.0) < 0.5);
-  cable_destroy(&g);
+  cable_fini(&g);
   ns_free(ve); ns_free(vi);
 }
 
@@ -277,7 +278,7 @@ static void test_harmonic_faces(void **st) {
   cfg.end0 = CABLE_END_CLAMPED;
   Cable c;
   NsError err;
-  assert_int_equal(cable_create(&c, &cfg, &err), NS_OK);
+  assert_int_equal(cable_init(&c, &cfg, &err), NS_OK);
   double *v = cable_alloc_field(&c), *src = cable_alloc_field(&c);
   cable_fill_rest(&c, v, c.op.v_bc);
   src[n - 1] = 1e-3; /* 1 nA */
@@ -288,7 +289,7 @@ static void test_harmonic_faces(void **st) {
          v[n - 1] - c.op.v_bc, ex, fabs((v[n - 1] - c.op.v_bc) / ex - 1));
   assert_true(fabs((v[n - 1] - c.op.v_bc) / ex - 1) < 1e-10);
   ns_free(v); ns_free(src);
-  cable_destroy(&c);
+  cable_fini(&c);
 }
 
 static void test_stimulus(void **st) {
@@ -329,7 +330,7 @@ static void test_stimulus(void **st) {
   assert_int_equal(cable_stim_create(&s, &c, &sp, &err), NS_ERR_INPUT);
   printf("bad input: %s\n", err.msg);
   ns_free(is);
-  cable_destroy(&c);
+  cable_fini(&c);
 }
 
 static void test_gather_and_threads(void **st) {
@@ -380,7 +381,7 @@ static void test_gather_and_threads(void **st) {
   }
   assert_memory_equal(v[0], v[1], NF * c.ld * sizeof(double));
   ns_free(v[0]); ns_free(v[1]);
-  cable_destroy(&c);
+  cable_fini(&c);
   /* grounded, 7 fibres x 1500 nodes: the Thomas sweeps run on threads over fibre pairs, 4
    * fibres interleaved serially; both match each fibre solved alone, bit for bit */
   make_bundle(&c, 7, 1500, 0, 0, 1, 0);
@@ -404,11 +405,11 @@ static void test_gather_and_threads(void **st) {
       assert_int_equal(cable_step(&one, w, s1, 0.01, s % 2 ? CABLE_CN : CABLE_IMPLICIT, NULL, &err), NS_OK);
     assert_memory_equal(w, v[1] + f * c.ld, 1500 * sizeof(double));
     ns_free(w); ns_free(s1);
-    cable_destroy(&one);
+    cable_fini(&one);
   }
   ns_free(v[0]); ns_free(v[1]); ns_free(src); ns_free(is);
   free(ptr); free(ar); free(j);
-  cable_destroy(&c);
+  cable_fini(&c);
 }
 
 
@@ -466,8 +467,8 @@ static void test_linearized_equals_passive(void **st) {
     assert_int_equal(cable_step_lin(&ac, v0, src, gmem, dt, CABLE_RKL2, NULL, &err), NS_ERR_INPUT);
     ns_free(vp); ns_free(vl); ns_free(is); ns_free(src); ns_free(gmem); ns_free(v0);
     cable_stim_destroy(&sp_);
-    cable_destroy(&pa);
-    cable_destroy(&ac);
+    cable_fini(&pa);
+    cable_fini(&ac);
   }
   omp_set_num_threads(1);
 }
@@ -481,7 +482,7 @@ static void test_conduction_velocity(void **st) {
   for (int k = 0; k < n; k++) hz[k] = 6e-2 / n; /* 6 cm, 100 um */
   cfg.nf = 1; cfg.n = n; cfg.hz_m = hz;
   NsError err;
-  assert_int_equal(cable_create(&c, &cfg, &err), NS_OK);
+  assert_int_equal(cable_init(&c, &cfg, &err), NS_OK);
   const double cv = 1.8732; /* cm/ms: a synthetic front at the squid speed */
   CableCvProbe p;
   cable_cv_probe_init(&p, &c, 0, 0.0, 0.25, 0.75);
@@ -503,7 +504,7 @@ static void test_conduction_velocity(void **st) {
   for (int i = 0; i < nt; i++) vr[i] = -65.0 - i; /* falling only: no crossing */
   assert_int_equal(cable_crossing_time(nt, tt, vr, 0.0, &t1), 0);
   ns_free(v);
-  cable_destroy(&c);
+  cable_fini(&c);
 }
 
 int main(void) {

@@ -9,7 +9,8 @@
 #include <unistd.h>
 
 #include "../src/sim.h"
-#include "../src/sim_electric.h"
+/* The fault test pokes a gate of the membrane state: the module's private header. */
+#include "../src/electric/elec_impl.h"
 #include "nervesim/common.h"
 #include "nervesim/geometry.h"
 
@@ -190,7 +191,7 @@ static void test_gate_out_of_range_reported(void **st) {
   Geometry g;
   Elec *e = elec_of(sets, sizeof sets / sizeof *sets, &s, &g, &err);
   NsTimers tm = {0};
-  MembraneState *ms = elec_membrane(e);
+  MembraneState *ms = &e->ms;
   assert_true(ms->cls);
   const double v0 = elec_patch_voltage(e)[7];
   ms->h_ls[7] = 1.5; /* Rush-Larsen relaxes it towards h_inf by ~0.1 % per step: still > 1 */

@@ -12,7 +12,8 @@
 
 #include <cmocka.h>
 
-#include "nervesim/membrane.h"
+/* Tests the module's internals: the private header gives struct MembraneState (its I and G arrays) and membrane_state_init/fini. */
+#include "../src/electric/membrane_impl.h"
 
 /* Textbook rates (physics.md c) in long double; expm1l keeps the singular points exact. */
 static long double xexp(long double x) { return x == 0 ? 1.0L : x / -expm1l(-x); }
@@ -324,7 +325,7 @@ static void test_state_and_myelin(void **st) {
   (void)st;
   MembraneParams p = params();
   MembraneState s;
-  assert_int_equal(membrane_state_create(&s, 5003, 1), NS_OK);
+  assert_int_equal(membrane_state_init(&s, 5003, 1), NS_OK);
   assert_true(s.ld % NS_PAD == 0 && ((uintptr_t)s.m_ls % NS_ALIGN) == 0);
   double rest = membrane_rest_potential(&p, 120, 36, 0.3, 0.0, 0.0, 0.0);
   double *V = ns_alloc_double(s.n);
@@ -334,7 +335,7 @@ static void test_state_and_myelin(void **st) {
     assert_int_equal(membrane_state_step(&s, &p, MEMBRANE_GATES_RL, f, 0.01, V), 0);
     for (ptrdiff_t i = 0; i < s.n; ++i) assert_true(fabs(s.I[i]) < 1e-12 && s.G[i] > 0.3);
   }
-  membrane_state_destroy(&s);
+  membrane_state_fini(&s);
   ns_free(V);
   /* internode: no myelin gives back the axolemma (R_m = 10 Ohm m^2 -> 0.01 mS/cm^2) */
   MembraneMyelin my;

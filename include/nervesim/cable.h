@@ -48,6 +48,9 @@ typedef enum {
   CABLE_TRBDF2 = 5
 } CableMethod;
 
+/* 1 for the methods that solve a linear system per step (implicit, cn, trbdf2). */
+int cable_method_implicit(CableMethod m);
+
 /* Inputs. Every per-node array is nf*n, row-major (fibre f, slice k at f*n+k), NULL = default. */
 typedef struct {
   int nf, n;                 /* fibres, nodes per fibre (= grid nz) */
@@ -72,22 +75,9 @@ typedef struct {
 } CableConfig;
 
 
-typedef struct {
-  CableOp op;
-  int nf, n;
-  ptrdiff_t ld, ldf;
-  double *gf, *cap, *invc, *gd, *alpha, *ge; /* owned coefficient arrays (gd, alpha, ge may be NULL) */
-  double *area;        /* nf*ld membrane area (cm^2) */
-  double *hz, *zc;     /* n slice lengths and centres (cm), z = 0 at the first node face */
-  double length_cm;
-  double dt_expl;      /* explicit (forward Euler) limit, ms: 2 / max_i sum_j |L_ij| / C_i */
-  int crit_fibre, crit_node;  /* where the limit is attained */
-  int rkl2_stages;     /* fixed stage count or 0 */
-  double *work[4];     /* RKL2 buffers (nf*ld each) */
-  double *halo;        /* in-place explicit step: block-edge values */
-  double *ws_theta;    /* implicit steps: cable_theta_ws_len(&op) doubles (grounded 2 fields;
-                          ephaptic n nf^2 + n nf + nf^2 + 4 nf: the block-Thomas factors) */
-} Cable;
+/* The cable's coefficients and work buffers: layout private to the module
+ * (src/electric/cable_impl.h). */
+typedef struct Cable Cable;
 
 typedef struct {
   int method;          /* CABLE_EXPLICIT, CABLE_RKL2, CABLE_IMPLICIT or CABLE_CN: what ran */
@@ -95,12 +85,24 @@ typedef struct {
   double dt_expl_ms, dt_ms;
 } CableStepInfo;
 
+/* The defaults of every field; where a scene key sets the field (ri, cm, ends, ephaptic,
+ * rho_e, rkl2_stages) the value equals the key's default in src/scene_keys.c (the one place
+ * a user-facing default is written; tests/test_elec_defaults.c compares them). */
 void cable_config_default(CableConfig *cfg);
-int cable_create(Cable *c, const CableConfig *cfg, NsError *err);
-void cable_destroy(Cable *c);
+/* *c = a new cable, or NULL and the status (message in err) on failure. */
+int cable_create(Cable **c, const CableConfig *cfg, NsError *err);
+void cable_destroy(Cable *c); /* NULL is fine */
+/* Fields are nf rows of ld >= n doubles (node k of fibre f at f*ld + k). */
+void cable_layout(const Cable *c, int *nf, int *n, ptrdiff_t *ld);
+/* The explicit (forward Euler) stability limit, ms. */
+double cable_dt_expl(const Cable *c);
 /* A zeroed field of nf*ld doubles, free with ns_free. */
 double *cable_alloc_field(const Cable *c);
 void cable_fill_rest(const Cable *c, double *v, double v_mV);
+/* Capacitance C_i = C0_i scale_i for the following steps (C0 from the config; scale nf*ld,
+ * NULL = back to C0): how a voltage-dependent capacitance reaches the cable. The implicit
+ * solves refactor from 1/C every step, so nothing else needs telling. */
+void cable_scale_capacitance(Cable *c, const double *scale);
 
 /* NS_OK when dt_ms <= dt_expl; otherwise NS_ERR_NUMERIC and a message with the limit, the
  * requested step and the critical node. */
@@ -113,8 +115,8 @@ void cable_rkl2_coeffs(int s, int j, double *mu, double *nu, double *mut, double
 /* Advance v (nf*ld, in place) by dt_ms with src (nf*ld uA, may be NULL) frozen.
  * CABLE_EXPLICIT refuses dt > dt_expl; CABLE_RKL2 always super-steps; CABLE_AUTO picks
  * explicit when dt <= dt_expl; CABLE_IMPLICIT / CABLE_CN / CABLE_TRBDF2 take any dt (linear solves,
- * factorised afresh from the current invc each call, so rescaling c->invc between steps,
- * as the time loop does for voltage-dependent capacitance, needs no notification).
+ * factorised afresh from the current 1/C each call, so cable_scale_capacitance between
+ * steps, as the electrical step does for voltage-dependent capacitance, needs no more).
  * NS_ERR_NUMERIC also when a non-finite value appears. */
 int cable_step(Cable *c, double *v, const double *src, double dt_ms, CableMethod m,
                CableStepInfo *info, NsError *err);
@@ -137,7 +139,7 @@ double cable_charge(const Cable *c, const double *v, int fibre);
 /* Ephaptic extracellular potential phi_e (mV, n values; phi_e = 0 at node 0) from V. */
 void cable_phi_e(const Cable *c, const double *v, double *phi_e);
 
-/* ---- stimulus (src/cable_stim.c), physics.md (e) ------------------------------------- */
+/* ---- stimulus (src/electric/cable_stim.c), physics.md (e) ------------------------------------- */
 #define CABLE_MAX_PULSES 16
 typedef enum { CABLE_STIM_GAUSSIAN = 0, CABLE_STIM_POINT = 1 } CableStimKind;
 typedef struct { double start_ms, duration_ms; } CablePulse;
@@ -168,7 +170,7 @@ double cable_stim_duty(const CableStimSpec *spec, double t_ms, double dt_ms);
 int cable_stim_fill(const Cable *c, const CableStim *stims, int nstim, double t_ms,
                     double dt_ms, double *i_stim);
 
-/* ---- conduction velocity (src/cable_stim.c) ------------------------------------------ */
+/* ---- conduction velocity (src/electric/cable_stim.c) ------------------------------------------ */
 /* First rising crossing of level in a sampled trace, linear interpolation: 1 found, else 0. */
 int cable_crossing_time(int nt, const double *t_ms, const double *v_mV, double level_mV,
                         double *t_cross_ms);

@@ -28,18 +28,9 @@ typedef enum { MEMBRANE_GATES_RL = 0, MEMBRANE_GATES_FE = 1, MEMBRANE_GATES_RL2 
 typedef enum { MEMBRANE_UNMYELINATED = 0, MEMBRANE_NODE = 1, MEMBRANE_INTERNODE = 2 } MembraneKind;
 
 
-/* Per-patch struct-of-arrays, each array ld = ns_pad(n) long, NS_ALIGN aligned. */
-typedef struct {
-  ptrdiff_t n, ld;
-  int cls;                               /* 1: m_ls/h_ls allocated and evolved */
-  double *m, *h, *nk;                    /* HH gates (nk: K activation n) */
-  double *m_ls, *h_ls;                   /* CLS gates (NULL when cls == 0) */
-  double *gNa, *gK, *gL, *cm;            /* mS/cm^2, uF/cm^2 (cm used by the cable) */
-  double *ac;                            /* affected Na fraction AC in [0, 1] */
-  double *eps, *eps_pl;                  /* law strains, see top of file */
-  double *I;                             /* ionic current density, uA/cm^2 */
-  double *G;                             /* dI/dV at frozen gates, mS/cm^2 */
-} MembraneState;
+/* The per-patch state (gates, channel densities, strains, currents): layout private to the
+ * module (src/electric/membrane_impl.h). */
+typedef struct MembraneState MembraneState;
 
 /* Myelinated internode: passive axolemma in series with the myelin (physics.md c, NEURITE). */
 typedef struct {
@@ -64,7 +55,7 @@ typedef struct {
   int capacity;
 } MembraneSpikeDetector;
 
-/* ---- parameters (src/membrane.c) ---- */
+/* ---- parameters (src/electric/membrane.c) ---- */
 void membrane_params_default(MembraneParams *p);
 void membrane_params_update(MembraneParams *p);
 /* Sourced per-area defaults for each patch kind (internode: series helper on the myelin). */
@@ -75,8 +66,15 @@ void membrane_myelin_default(MembraneMyelin *my);
 NsStatus membrane_internode_series(const MembraneMyelin *my, double *gL_mS_cm2, double *cm_uF_cm2);
 
 /* ---- state ---- */
-NsStatus membrane_state_create(MembraneState *s, ptrdiff_t n, int with_cls);
-void membrane_state_destroy(MembraneState *s);
+/* *s = n patches with the unmyelinated defaults (CLS gates too when with_cls), or NULL and
+ * the status. */
+NsStatus membrane_state_create(MembraneState **s, ptrdiff_t n, int with_cls);
+void membrane_state_destroy(MembraneState *s); /* NULL is fine */
+/* Copy n per-patch strains in (the law's measure, see the top of this file). */
+void membrane_state_set_strains(MembraneState *s, const double *eps_total,
+                                const double *eps_plastic);
+/* The ionic current density of each patch after the last step, uA/cm^2 (n values). */
+const double *membrane_state_current(const MembraneState *s);
 /* Gates of patch i to their steady state at V_mV[i]. */
 void membrane_state_set_steady(MembraneState *s, const MembraneParams *p, const double *V_mV);
 /* Resting potential of one patch (lowest zero of the steady-state I-V curve with
@@ -91,7 +89,7 @@ double membrane_rest_potential(const MembraneParams *p, double gNa, double gK, d
 ptrdiff_t membrane_state_step(MembraneState *s, const MembraneParams *p, MembraneGates scheme,
                               int fast, double dt_ms, const double *V_mV);
 
-/* ---- single isolated patch (src/membrane.c): V, gates; charge-conserving C(V) ---- */
+/* ---- single isolated patch (src/electric/membrane.c): V, gates; charge-conserving C(V) ---- */
 typedef struct {
   double V_mV, m, h, n, m_ls, h_ls;
   double gNa, gK, gL, cm, ac, eps, eps_pl;
@@ -106,7 +104,7 @@ void membrane_patch_init_rest(MembranePatch *pt, const MembraneParams *p);
 int membrane_patch_advance(MembranePatch *pt, const MembraneParams *p, MembraneGates scheme,
                            double dt_ms, double I_stim_uA_cm2);
 
-/* ---- threshold and spikes (src/membrane.c) ---- */
+/* ---- threshold and spikes (src/electric/membrane.c) ---- */
 /* theta = V_a - k_a ln[gNa h (E_Na - V_a) / (k_a (gL + gK n^4))] (physics.md e); +INFINITY
  * when the log argument is <= 0 (no Na drive, e.g. internodes: inexcitable). */
 double membrane_threshold(const MembraneParams *p, double gNa, double gK, double gL, double h,

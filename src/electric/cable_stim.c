@@ -9,7 +9,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "nervesim/cable.h"
+#include "cable_impl.h"
 
 static int stim_bad(NsError *err, const char *what) {
   if (err) snprintf(err->msg, sizeof err->msg, "cable stimulus: %s", what);

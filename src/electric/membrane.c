@@ -2,9 +2,10 @@
  * and resting potential, the single-patch integrator, voltage-dependent capacitance,
  * Platkiewicz–Brette threshold and spike detection. All HH math goes through the strict
  * kernel (kernels/membrane_hh.c), so there is one source of the rates and currents. */
-#include "nervesim/membrane.h"
+#include "membrane_impl.h"
 
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 static const double NS_PI_ = 3.14159265358979323846;
@@ -79,7 +80,7 @@ void membrane_patch_defaults(MembraneKind kind, const MembraneMyelin *my, double
 }
 
 /* ---- state ------------------------------------------------------------------------- */
-NsStatus membrane_state_create(MembraneState *s, ptrdiff_t n, int with_cls) {
+NsStatus membrane_state_init(MembraneState *s, ptrdiff_t n, int with_cls) {
   memset(s, 0, sizeof *s);
   if (n < 0) return NS_ERR_INPUT;
   s->n = n, s->ld = ns_pad(n), s->cls = with_cls != 0;
@@ -88,7 +89,7 @@ NsStatus membrane_state_create(MembraneState *s, ptrdiff_t n, int with_cls) {
   int na = (int)(sizeof arr / sizeof arr[0]) - (s->cls ? 0 : 2);
   for (int k = 0; k < na; ++k)
     if (!(*arr[k] = ns_alloc_double(n))) {
-      membrane_state_destroy(s);
+      membrane_state_fini(s);
       return NS_ERR_MEMORY;
     }
   for (ptrdiff_t i = 0; i < n; ++i) membrane_patch_defaults(MEMBRANE_UNMYELINATED, NULL,
@@ -96,12 +97,37 @@ NsStatus membrane_state_create(MembraneState *s, ptrdiff_t n, int with_cls) {
   return NS_OK;
 }
 
-void membrane_state_destroy(MembraneState *s) {
+void membrane_state_fini(MembraneState *s) {
   double *arr[] = {s->m, s->h, s->nk, s->gNa, s->gK, s->gL, s->cm, s->ac,
                    s->eps, s->eps_pl, s->I, s->G, s->m_ls, s->h_ls};
   for (size_t k = 0; k < sizeof arr / sizeof arr[0]; ++k) ns_free(arr[k]);
   memset(s, 0, sizeof *s);
 }
+
+NsStatus membrane_state_create(MembraneState **out, ptrdiff_t n, int with_cls) {
+  MembraneState *s = malloc(sizeof *s);
+  *out = NULL;
+  if (!s) return NS_ERR_MEMORY;
+  NsStatus st = membrane_state_init(s, n, with_cls);
+  if (st) free(s);
+  else *out = s;
+  return st;
+}
+
+void membrane_state_destroy(MembraneState *s) {
+  if (!s) return;
+  membrane_state_fini(s);
+  free(s);
+}
+
+void membrane_state_set_strains(MembraneState *s, const double *eps_total,
+                                const double *eps_plastic) {
+  if (s->n <= 0) return; /* no arrays to copy into */
+  memcpy(s->eps, eps_total, (size_t)s->n * sizeof *s->eps);
+  memcpy(s->eps_pl, eps_plastic, (size_t)s->n * sizeof *s->eps_pl);
+}
+
+const double *membrane_state_current(const MembraneState *s) { return s->I; }
 
 /* RL over an infinite step gives exactly x = x_inf (exp(-inf) = 0). */
 void membrane_state_set_steady(MembraneState *s, const MembraneParams *p, const double *V_mV) {

@@ -1,10 +1,12 @@
 /* Private to the driver: the electrical side of a scene (membrane patches + cables + stimulus
- * + probes) as one object the time loop steps. The coupling issue sets strains through
- * elec_membrane(). */
+ * + probes) as one opaque object the time loop steps (src/electric/: elec.c, elec_scene.c,
+ * elec_observe.c). The coupling (src/coupling.c) reads the patch voltages and hands the
+ * solid's patch strains over with elec_set_patch_strains. */
 #pragma once
 
 #include <stdio.h>
 
+#include "nervesim/cable.h"
 #include "nervesim/checkpoint.h"
 #include "nervesim/geometry.h"
 #include "nervesim/io.h"
@@ -29,7 +31,6 @@ int elec_snapshot(const Elec *e, hid_t out, int index, double t_ms);
 void elec_summary(const Elec *e, const Scene *s, NsSummary *sum);
 /* The stable-step report: every limit, the step chosen, the expected cost. */
 void elec_describe(FILE *f, const Scene *s, const Geometry *g);
-MembraneState *elec_membrane(Elec *e);
 /* Every slice potential at the probe times: v[(f nz + k) cap + s] mV, time[s] ms (s < nsamp). */
 typedef struct {
   const double *v, *time;
@@ -42,8 +43,29 @@ double elec_window_median(const double *t, const double *v, int n, double t0, do
 /* After the patch strains changed: patches whose strain reached membrane.trauma_strain get
  * their fibre's traumatised fraction AC (permanently: damage does not heal on unloading). */
 void elec_update_trauma(Elec *e);
+/* The solid's per-patch strains (the membrane law's measure: total and plastic, n = patches)
+ * for the following steps; copied in. Call elec_update_trauma after. */
+void elec_set_patch_strains(Elec *e, const double *eps_total, const double *eps_plastic);
 /* The patches' present potential (gathered from the cables), n = patches. */
 const double *elec_patch_voltage(Elec *e);
 double elec_dt_ms(const Elec *e);
 /* Write or read the evolving state (checkpoint table under /state/elec). */
 int elec_state_io(Elec *e, CkptIO *io);
+
+/* ---- scene -> module parameters (elec_scene.c), exposed for tests/test_elec_defaults.c --- */
+/* The scene's stored enum values mapped by name to the modules' enums; NS_ERR_INPUT (and
+ * the key in err) for a value with no counterpart. */
+typedef struct {
+  CableMethod method;
+  CableEnd ends;
+  CableStimKind stim_kind;
+  MembraneGates gates;
+} ElecEnums;
+int elec_enums(ElecEnums *en, const Scene *s, NsError *err);
+/* membrane_params_default with the scene's [membrane] values, derived fields updated. */
+void elec_membrane_params(MembraneParams *p, const Scene *s);
+/* membrane_myelin_default with the scene's axolemma (C, thickness) and lamella count; the
+ * axon diameter is per fibre, from the geometry. */
+void elec_myelin_params(MembraneMyelin *my, const Scene *s);
+/* cable_config_default with the scene's [cable] values (geometry fields left unset). */
+int elec_cable_config(CableConfig *cfg, const Scene *s, NsError *err);

@@ -5,9 +5,9 @@
  * two of them, see trbdf2_step): one linear solve per step with src frozen, delta form (C/(theta dt) + A) dV = r(V)/theta (derivation and
  * solvers in the kernel file: Thomas per fibre, block Thomas with nf x nf Cholesky pivots
  * for the ephaptic coupling). Capacitance: the factorisation is fused with the forward
- * sweep and redone every step from the current invc, so the time loop may keep rescaling
- * c->invc in place (voltage-dependent C) with no cable_set_capacitance call and no stale
- * factor to forget; caching would save one division chain per node, not worth that state.
+ * sweep and redone every step from the current invc, so cable_scale_capacitance (voltage-
+ * dependent C) only rewrites invc: there is no cached factor to invalidate; caching would
+ * save one division chain per node, not worth that state.
  * The workspace (2 fields grounded; n nf^2 + n nf + nf^2 + 7 nf doubles ephaptic, e.g.
  * 4 x 1e5 nodes: 13 MB) is allocated here, in cable_create.
  *
@@ -32,7 +32,9 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "nervesim/cable.h"
+#include <stdlib.h>
+
+#include "cable_impl.h"
 
 static const double PI = 3.14159265358979323846;
 
@@ -41,9 +43,13 @@ void cable_config_default(CableConfig *cfg) {
   cfg->radius_default_um = 238.0; /* squid, physics.md (f) 5 */
   cfg->ri_default_ohm_cm = 35.4;  /* HH 1952, physics.md (c) */
   cfg->cm_default_uF_cm2 = 1.0;
-  cfg->v_rest_mV = -64.996;       /* HH rest, physics.md (f) 1 */
+  cfg->v_rest_mV = -64.996;       /* clamped ends: HH rest, physics.md (f) 1 */
   cfg->end0 = cfg->end1 = CABLE_END_SEALED;
   cfg->rho_e_ohm_cm = 35.4;
+}
+
+int cable_method_implicit(CableMethod m) {
+  return m == CABLE_IMPLICIT || m == CABLE_CN || m == CABLE_TRBDF2;
 }
 
 #define PICK(arr, i, def) ((arr) ? (arr)[i] : (def))
@@ -103,7 +109,7 @@ static void stability_limit(Cable *c) {
   c->dt_expl = lmax > 0 ? 2.0 / lmax : INFINITY;
 }
 
-int cable_create(Cable *c, const CableConfig *cfg, NsError *err) {
+int cable_init(Cable *c, const CableConfig *cfg, NsError *err) {
   memset(c, 0, sizeof *c);
   int st = check_inputs(cfg, err);
   if (st) return st;
@@ -118,7 +124,7 @@ int cable_create(Cable *c, const CableConfig *cfg, NsError *err) {
   for (int w = 0; w < 3; w++) c->work[w] = ns_alloc_double(nfield);
   if (!c->gf || !c->cap || !c->invc || !c->area || !c->hz || !c->zc || !c->work[2] ||
       !c->work[0] || !c->work[1] || (cfg->gm_mS_cm2 && !c->gd) || (cfg->ephaptic && !c->ge)) {
-    cable_destroy(c);
+    cable_fini(c);
     if (err) snprintf(err->msg, sizeof err->msg, "cable: out of memory (%d x %d nodes)", nf, n);
     return NS_ERR_MEMORY;
   }
@@ -158,18 +164,52 @@ int cable_create(Cable *c, const CableConfig *cfg, NsError *err) {
   c->halo = ns_alloc_double(cable_halo_len(&c->op));
   c->ws_theta = ns_alloc_double(cable_theta_ws_len(&c->op));
   if (!c->halo || !c->ws_theta) {
-    cable_destroy(c);
+    cable_fini(c);
     return NS_ERR_MEMORY;
   }
   stability_limit(c);
   return NS_OK;
 }
 
-void cable_destroy(Cable *c) {
+void cable_fini(Cable *c) {
   double *arr[] = {c->gf, c->cap, c->invc, c->gd, c->alpha, c->ge, c->area, c->hz, c->zc,
                    c->work[0], c->work[1], c->work[2], c->work[3], c->halo, c->ws_theta};
   for (size_t i = 0; i < sizeof arr / sizeof arr[0]; i++) ns_free(arr[i]);
   memset(c, 0, sizeof *c);
+}
+
+int cable_create(Cable **out, const CableConfig *cfg, NsError *err) {
+  Cable *c = malloc(sizeof *c);
+  *out = NULL;
+  if (!c) {
+    if (err) snprintf(err->msg, sizeof err->msg, "cable: out of memory");
+    return NS_ERR_MEMORY;
+  }
+  int st = cable_init(c, cfg, err);
+  if (st) free(c);
+  else *out = c;
+  return st;
+}
+
+void cable_destroy(Cable *c) {
+  if (!c) return;
+  cable_fini(c);
+  free(c);
+}
+
+void cable_layout(const Cable *c, int *nf, int *n, ptrdiff_t *ld) {
+  if (nf) *nf = c->nf;
+  if (n) *n = c->n;
+  if (ld) *ld = c->ld;
+}
+
+double cable_dt_expl(const Cable *c) { return c->dt_expl; }
+
+/* 1/(C0 scale): the same operations, in the same order, as the driver's former in-place
+ * rescaling 1/(cap0 (1 + alpha V^2)), so results stay bit-identical. */
+void cable_scale_capacitance(Cable *c, const double *scale) {
+  const ptrdiff_t nn = (ptrdiff_t)c->nf * c->ld;
+  for (ptrdiff_t i = 0; i < nn; i++) c->invc[i] = 1.0 / (scale ? c->cap[i] * scale[i] : c->cap[i]);
 }
 
 double *cable_alloc_field(const Cable *c) { return ns_alloc_double(c->nf * c->ld); }

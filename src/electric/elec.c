@@ -1,0 +1,347 @@
+/* The electrical side of a scene: membrane patches (HH with strain-dependent channels) on
+ * every cut cell, one cable per fibre along z, the stimulus, probes, spikes and conduction
+ * velocity. Operator splitting per membrane step dt: gates and ionic currents at frozen V
+ * (membrane kernel), then the cable advances V over dt with the currents frozen (explicit,
+ * RKL2 or implicit), or, with numerics.current_coupling = linearized, with the current
+ * linearised about the step start, I^n + G (V - V^n), G = dI/dV at the new gates (patch
+ * conductance x area per node on the implicit diagonal). I is linear in V at frozen gates,
+ * so that is exact for the step's gates: the only splitting left is that the gates see V^n.
+ * With rl gates read as staggered (gates advanced at V^n are the gates of t^n + dt/2, Hines
+ * 1984) and the cn cable, the current is then the midpoint current: second order, NEURON's
+ * secondorder scheme; with implicit (backward Euler) it stays first order (measured: about
+ * the explicit current's error, perf/WORKPRECISION.md). Patches of one slice share the
+ * slice's V (the cross-section is isopotential: its radial time constant is nanoseconds,
+ * DESIGN §2); each keeps its own gates and strain. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "elec_impl.h"
+#include "nervesim/common.h"
+
+/* What evolves: the cable potentials, the gates and currents of every patch, the strains the
+ * mechanics last sent, the C(V)-scaled 1/C, probe buffers, spike detectors and CV probes.
+ * Everything else is rebuilt from the scene by elec_create (src, istim and the cable's work
+ * buffers are refilled before each use). */
+int elec_state_io(Elec *e, CkptIO *io) {
+  MembraneState *ms = &e->ms;
+  const size_t np = (size_t)ms->n, nn = (size_t)e->cable.nf * e->cable.ld, npr = (size_t)e->nprobe;
+  const size_t nf = (size_t)e->cable.nf;
+  const CkptField t[] = {
+      CKPT_FIN("v", e->v, nn), CKPT_ARR("invc", e->cable.invc, nn),
+      CKPT_ARR("v_patch", e->v_patch, np),
+      CKPT_FIN("m", ms->m, np), CKPT_FIN("h", ms->h, np), CKPT_FIN("n", ms->nk, np),
+      CKPT_FIN("m_ls", ms->m_ls, np), CKPT_FIN("h_ls", ms->h_ls, np),
+      CKPT_ARR("eps", ms->eps, np), CKPT_ARR("eps_pl", ms->eps_pl, np),
+      CKPT_ARR("ac", ms->ac, np),
+      CKPT_ARR("vprof", e->vprof, nf * (size_t)e->nz * (size_t)e->cap),
+      CKPT_ARR("I", ms->I, np), CKPT_ARR("G", ms->G, np),
+      CKPT_VAL("steps", &e->steps), CKPT_VAL("nsamp", &e->nsamp),
+      CKPT_ARR("samples", e->samples, npr * NQ * e->cap), CKPT_ARR("v_prev", e->v_prev, npr),
+      CKPT_ARR("spike_times", e->spike_times, npr * SPIKE_CAP),
+      CKPT_MEMBER("spike_armed", e->spk, armed, npr), CKPT_MEMBER("spike_count", e->spk, count, npr),
+      CKPT_MEMBER("cv_started", e->cv, started, nf), CKPT_MEMBER("cv_have0", e->cv, have[0], nf),
+      CKPT_MEMBER("cv_have1", e->cv, have[1], nf), CKPT_MEMBER("cv_t_prev", e->cv, t_prev, nf),
+      CKPT_MEMBER("cv_v_prev0", e->cv, v_prev[0], nf), CKPT_MEMBER("cv_v_prev1", e->cv, v_prev[1], nf),
+      CKPT_MEMBER("cv_t_cross0", e->cv, t_cross[0], nf),
+      CKPT_MEMBER("cv_t_cross1", e->cv, t_cross[1], nf),
+  };
+  return ckpt_table(io, "/state/elec", t, sizeof t / sizeof *t);
+}
+double elec_dt_ms(const Elec *e) { return e->dt; }
+
+void elec_update_trauma(Elec *e) {
+  const MembraneState *ms = &e->ms;
+  for (ptrdiff_t i = 0; i < e->g->patches.n; i++)
+    if (ms->ac[i] < e->ac_target[i] && fmax(ms->eps[i], ms->eps_pl[i]) >= e->trauma_strain)
+      ms->ac[i] = e->ac_target[i];
+}
+
+SliceMean elec_slice_mean(const Elec *e, int f, int k) {
+  const Patches *p = &e->g->patches;
+  const MembraneState *ms = &e->ms;
+  SliceMean r = {0};
+  for (ptrdiff_t i = p->slice_start[(ptrdiff_t)f * e->nz + k]; i < p->slice_start[(ptrdiff_t)f * e->nz + k + 1]; i++) {
+    double a = e->area_cm2[i];
+    MembraneStrainEffect se = membrane_strain_law(&e->mp, ms->eps[i], ms->eps_pl[i]);
+    r.gNa += a * ms->gNa[i], r.gK += a * ms->gK[i], r.gL += a * ms->gL[i], r.cm += a * ms->cm[i];
+    r.m += a * ms->m[i], r.h += a * ms->h[i], r.n += a * ms->nk[i];
+    r.ENa += a * se.E_Na_mV, r.EK += a * se.E_K_mV, r.ac += a * ms->ac[i];
+    r.eps += a * ms->eps[i], r.eps_pl += a * ms->eps_pl[i], r.area += a;
+  }
+  if (r.area > 0) {
+    double inv = 1.0 / r.area;
+    r.gNa *= inv, r.gK *= inv, r.gL *= inv, r.cm *= inv, r.m *= inv, r.h *= inv, r.n *= inv;
+    r.ENa *= inv, r.EK *= inv, r.ac *= inv, r.eps *= inv, r.eps_pl *= inv;
+  }
+  return r;
+}
+
+/* Each slice starts at its own membrane's rest, which is not the coupled cable's when slices
+ * differ: a myelinated fibre's internode slices (passive, -54.4 mV) against its nodes (-65 mV)
+ * gave a 10 mV transient over the first milliseconds and 0.04 mV of drift still at 20 ms, under
+ * the load's onset and the first stimulus. So the scene's own stepping runs settle_ms before
+ * t = 0, unstimulated and before any coupling exists (uniform fibres are at rest already: it
+ * is skipped for them). */
+static int settle(Elec *e, double settle_ms, NsError *err) {
+  /* all slices at one rest: that uniform state is the cable's rest already (no axial current),
+   * and the stepping would only cost time (a squid axon's 50 ms: 5x its run) */
+  const ptrdiff_t ld = e->cable.ld;
+  double vmin = INFINITY, vmax = -INFINITY;
+  for (int f = 0; f < e->cable.nf; f++)
+    for (int k = 0; k < e->nz; k++)
+      vmin = fmin(vmin, e->v[f * ld + k]), vmax = fmax(vmax, e->v[f * ld + k]);
+  if (vmax - vmin <= 1e-9) return NS_OK;
+  const long n = (long)ceil(settle_ms / e->dt - 1e-9);
+  const int stim = e->have_stim;
+  NsTimers tm = {0};
+  e->have_stim = 0;
+  int rc = NS_OK;
+  for (long i = 0; i < n && !rc; i++) rc = elec_step(e, (double)(i - n) * e->dt, &tm, err);
+  e->have_stim = stim;
+  e->steps = 0;
+  if (rc) {
+    char m[NS_ERR_MAX];
+    snprintf(m, sizeof m, "%s", err->msg);
+    ns_err(err, "settling to rest before t = 0 (numerics.settle_ms): %s", m);
+  }
+  return rc;
+}
+
+/* Node capacitance per area and membrane area from the slice's patches. */
+static int node_membrane(const Elec *e, double **cm_node, double **area_node) {
+  int nf = e->g->bundle.nfibre, nz = e->nz;
+  *cm_node = malloc((size_t)nf * nz * sizeof(double));
+  *area_node = malloc((size_t)nf * nz * sizeof(double));
+  if (!*cm_node || !*area_node) return NS_ERR_MEMORY;
+  for (int f = 0; f < nf; f++)
+    for (int k = 0; k < nz; k++) {
+      SliceMean sm = elec_slice_mean(e, f, k);
+      (*cm_node)[f * nz + k] = sm.cm;
+      (*area_node)[f * nz + k] = sm.area;
+    }
+  return NS_OK;
+}
+
+int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
+  Elec *e = calloc(1, sizeof *e);
+  *out = e;
+  if (!e) return NS_ERR_MEMORY;
+  e->g = g;
+  e->nz = g->grid.nz;
+  e->dt = s->numerics.dt_us * 1e-3;
+  e->t_end = s->scene.t_end_ms;
+  ElecEnums en;
+  if (elec_enums(&en, s, err)) return NS_ERR_INPUT;
+  e->scheme = en.gates;
+  e->fast = s->numerics.fast_kernels;
+  e->method = en.method;
+  e->linearized = s->numerics.current_coupling == NS_COUPLING_LINEARIZED ||
+                  (s->numerics.current_coupling == NS_COUPLING_AUTO &&
+                   cable_method_implicit(e->method));
+  elec_membrane_params(&e->mp, s);
+  e->alpha_mV2 = e->mp.alpha_per_mV2;
+  ptrdiff_t np = g->patches.n;
+  int rc = membrane_state_init(&e->ms, np, s->membrane.AC > 0);
+  if (rc) return ns_err(err, "membrane: out of memory for %td patches", np), rc;
+  e->v_patch = ns_alloc_double(np);
+  e->area_cm2 = ns_alloc_double(np);
+  e->ac_target = ns_alloc_double(np);
+  if (!e->v_patch || !e->area_cm2 || !e->ac_target) return NS_ERR_MEMORY;
+  e->trauma_strain = s->membrane.trauma_strain;
+  if ((rc = elec_patch_parameters(e, s, err))) return rc;
+  elec_update_trauma(e);
+  double *cm_node = NULL, *area_node = NULL;
+  rc = node_membrane(e, &cm_node, &area_node);
+  if (!rc) rc = elec_cable_from_geometry(&e->cable, s, g, cm_node, area_node, err);
+  free(cm_node);
+  free(area_node);
+  if (rc) return rc;
+  ptrdiff_t nn = (ptrdiff_t)e->cable.nf * e->cable.ld;
+  e->v = ns_alloc_double(nn), e->src = ns_alloc_double(nn);
+  e->istim = ns_alloc_double(nn), e->cscale = ns_alloc_double(nn);
+  if (!e->v || !e->src || !e->istim || !e->cscale) return NS_ERR_MEMORY;
+  if (e->linearized && !(e->gnode = ns_alloc_double(nn))) return NS_ERR_MEMORY;
+  /* Each node starts at the resting potential of its own slice's membrane. */
+  for (int f = 0; f < e->cable.nf; f++)
+    for (int k = 0; k < e->nz; k++) {
+      SliceMean sm = elec_slice_mean(e, f, k);
+      double vr = membrane_rest_potential(&e->mp, sm.gNa, sm.gK, sm.gL, sm.ac, sm.eps, sm.eps_pl);
+      if (!isfinite(vr)) {
+        ns_err(err, "membrane: fibre #%d slice %d has no stable resting potential in "
+                "[-150, 60] mV (check E_*_mV, conductances and the prescribed strain)", f + 1, k);
+        return NS_ERR_INPUT;
+      }
+      e->v[f * e->cable.ld + k] = vr;
+    }
+  for (ptrdiff_t i = 0; i < np; i++)
+    e->v_patch[i] = e->v[g->patches.fibre[i] * e->cable.ld + g->patches.k[i]];
+  membrane_state_set_steady(&e->ms, &e->mp, e->v_patch);
+  if ((rc = elec_setup_stimulus(e, s, err))) return rc;
+  if (e->method == CABLE_EXPLICIT && (rc = cable_check_dt(&e->cable, e->dt, err))) return rc;
+  if ((rc = settle(e, s->numerics.settle_ms, err))) return rc;
+  return elec_setup_probes(e, s);
+}
+
+void elec_destroy(Elec *e) {
+  if (!e) return;
+  membrane_state_fini(&e->ms);
+  cable_fini(&e->cable);
+  if (e->have_stim) cable_stim_destroy(&e->stim);
+  ns_free(e->v), ns_free(e->src), ns_free(e->istim), ns_free(e->cscale), ns_free(e->gnode);
+  ns_free(e->v_patch), ns_free(e->area_cm2), ns_free(e->ac_target);
+  free(e->probe_fibre), free(e->probe_node), free(e->samples), free(e->v_prev);
+  free(e->spk), free(e->spike_times), free(e->cv);
+  ns_free(e->vprof);
+  free(e);
+}
+
+static void gather_patch_voltage(ptrdiff_t n, const int16_t *restrict fibre,
+                                 const int32_t *restrict k, ptrdiff_t ld,
+                                 const double *restrict v, double *restrict vp) {
+#pragma omp parallel for simd default(none) shared(n, fibre, k, ld, v, vp) schedule(static) \
+    if (n > 16384) /* below that a parallel region costs more than the loop */
+  for (ptrdiff_t i = 0; i < n; i++) vp[i] = v[fibre[i] * ld + k[i]];
+}
+
+const double *elec_patch_voltage(Elec *e) {
+  const Patches *p = &e->g->patches;
+  gather_patch_voltage(p->n, p->fibre, p->k, e->cable.ld, e->v, e->v_patch);
+  return e->v_patch;
+}
+
+void elec_set_patch_strains(Elec *e, const double *eps_total, const double *eps_plastic) {
+  membrane_state_set_strains(&e->ms, eps_total, eps_plastic);
+}
+
+/* ---- membrane faults (README "Faults") ------------------------------------------------ *
+ * The kernel counts the patches that fail its checks (a gate outside [0, 1], NaN included; a
+ * non-finite current; a NaN plastic strain) in the reduction of its own loop: one compare per
+ * gate per patch and step, no extra pass. Only when that count is non-zero is the place looked
+ * for, here, with the same checks in the same order. */
+enum { PG_M, PG_H, PG_N, PG_MLS, PG_HLS, PG_NGATE };
+static const char *PG_NAME[PG_NGATE] = {"m", "h", "n", "m_ls (left-shifted m)",
+                                        "h_ls (left-shifted h)"};
+
+/* The first failed check of patch i: a gate index, PG_NGATE for the current, PG_NGATE + 1
+ * for the plastic strain; -1 if it passes. */
+static int patch_fault(const MembraneState *ms, ptrdiff_t i) {
+  const double g[PG_NGATE] = {ms->m[i], ms->h[i], ms->nk[i], ms->cls ? ms->m_ls[i] : 0.0,
+                              ms->cls ? ms->h_ls[i] : 0.0};
+  for (int q = 0; q < PG_NGATE; q++)
+    if (!(g[q] >= 0 && g[q] <= 1)) return q;
+  if (!isfinite(ms->I[i])) return PG_NGATE;
+  if (isnan(ms->eps_pl[i])) return PG_NGATE + 1;
+  return -1;
+}
+
+/* Forward Euler keeps a gate in [0, 1] only while phi dt (alpha + beta) <= 1 (the update is
+ * then a convex combination of x and x_inf): that bound in us, at the gate's own potential
+ * (V shifted by the strain law, and by LS for the left-shifted gates). */
+static double fe_gate_limit_us(const Elec *e, ptrdiff_t i, int q, double V) {
+  const MembraneStrainEffect se = membrane_strain_law(&e->mp, e->ms.eps[i], e->ms.eps_pl[i]);
+  double Vg = q == PG_N ? V + se.LS_K_mV : V + se.LS_Na_mV + (q >= PG_MLS ? e->mp.LS_mV : 0.0);
+  MembraneRates r = membrane_rates(Vg);
+  double s = q == PG_M || q == PG_MLS ? r.am + r.bm : q == PG_N ? r.an + r.bn : r.ah + r.bh;
+  return 1e3 / (e->mp.phi_T * s);
+}
+
+static void membrane_cause(const Elec *e, ptrdiff_t i, int q, char *b, size_t n) {
+  const MembraneState *ms = &e->ms;
+  const double V = e->v_patch[i], dt_us = e->dt * 1e3;
+  if (!isfinite(V))
+    snprintf(b, n, "likely cause: the cable potential is not finite (the cable step diverged); "
+             "remedy: cable.method = implicit, or a smaller numerics.dt_us (now %g)", dt_us);
+  else if (!isfinite(ms->eps[i]) || !isfinite(ms->eps_pl[i]))
+    snprintf(b, n, "likely cause: a non-finite strain from the mechanics (eps = %g, eps_pl = "
+             "%g); see the mechanics' own report", ms->eps[i], ms->eps_pl[i]);
+  else if (q < PG_NGATE && e->scheme == MEMBRANE_GATES_FE) {
+    double lim = fe_gate_limit_us(e, i, q, V);
+    snprintf(b, n, "likely cause: forward-Euler gates (numerics.gate_scheme = fe) keep %s in "
+             "[0, 1] only for dt <= 1/(phi (alpha + beta)) = %.3g us at this V, and "
+             "numerics.dt_us = %g; remedy: numerics.gate_scheme = rl (Rush-Larsen, "
+             "unconditionally stable) or numerics.dt_us <= %.3g", PG_NAME[q], lim, dt_us, lim);
+  } else
+    snprintf(b, n, "likely cause: a membrane step too long for the potential it sees "
+             "(numerics.dt_us = %g, frozen-current limit 2C/g in `nervesim info`); remedy: a "
+             "smaller numerics.dt_us or numerics.current_coupling = linearized", dt_us);
+}
+
+static int membrane_trouble(const Elec *e, double t0, double t1, NsError *err) {
+  const MembraneState *ms = &e->ms;
+  const Patches *p = &e->g->patches;
+  for (ptrdiff_t i = 0; i < ms->n; i++) {
+    int q = patch_fault(ms, i);
+    if (q < 0) continue;
+    const int f = p->fibre[i], k = p->k[i];
+    int ci, cj, ck;
+    grid_cell_ijk(&e->g->grid, p->cell[i], &ci, &cj, &ck);
+    char what[128], cause[512];
+    const double gv[PG_NGATE] = {ms->m[i], ms->h[i], ms->nk[i], ms->cls ? ms->m_ls[i] : 0,
+                                 ms->cls ? ms->h_ls[i] : 0};
+    if (q < PG_NGATE) snprintf(what, sizeof what, "gate %s = %g outside [0, 1]", PG_NAME[q], gv[q]);
+    else if (q == PG_NGATE) snprintf(what, sizeof what, "ionic current I = %g uA/cm^2 (NaN/Inf)", ms->I[i]);
+    else snprintf(what, sizeof what, "plastic strain eps_pl = %g (NaN)", ms->eps_pl[i]);
+    membrane_cause(e, i, q, cause, sizeof cause);
+    ns_err(err, "membrane: %s in the step from t = %.6g to %.6g ms, at patch %td (fibre #%d, "
+           "slice %d, z = %.4g um, cell %d (i,j,k) = (%d,%d,%d)); V = %g mV, m = %g, h = %g, "
+           "n = %g, I = %g uA/cm^2; %s", what, t0, t1, i, f + 1, k,
+           1e6 * (e->g->grid.zn[k] + e->g->grid.zn[k + 1]) / 2, p->cell[i], ci, cj, ck,
+           e->v_patch[i], ms->m[i], ms->h[i], ms->nk[i], ms->I[i], cause);
+    return NS_ERR_NUMERIC;
+  }
+  /* the kernel counted a fault that the checks above do not see: still a fault */
+  ns_err(err, "membrane: the kernel flagged a patch in the step from t = %.6g to %.6g ms but "
+         "no gate, current or strain is out of range now (internal inconsistency)", t0, t1);
+  return NS_ERR_NUMERIC;
+}
+
+int elec_step(Elec *e, double t, NsTimers *tm, NsError *err) {
+  const Patches *p = &e->g->patches;
+  ptrdiff_t ld = e->cable.ld;
+  int tmem = ns_timer_id(tm, "membrane"), tcab = ns_timer_id(tm, "cable");
+  ns_timer_start(tm, tmem);
+  gather_patch_voltage(p->n, p->fibre, p->k, ld, e->v, e->v_patch);
+  int rl2 = e->scheme == MEMBRANE_GATES_RL2;
+  MembraneGates sch = rl2 ? MEMBRANE_GATES_RL : e->scheme;
+  ptrdiff_t bad = membrane_state_step(&e->ms, &e->mp, sch, e->fast, rl2 ? 0.5 * e->dt : e->dt,
+                                      e->v_patch);
+  ns_timer_stop(tm, tmem);
+  if (bad) return membrane_trouble(e, t, t + (rl2 ? 0.5 : 1.0) * e->dt, err);
+  ns_timer_start(tm, tcab);
+  int on = e->have_stim && cable_stim_fill(&e->cable, &e->stim, 1, t, e->dt, e->istim);
+  if (e->linearized)
+    cable_kernel_gather_lin(&e->cable.op, p->slice_start, e->area_cm2, e->ms.I, e->ms.G,
+                            on ? e->istim : NULL, e->src, e->gnode);
+  else
+    cable_kernel_gather(&e->cable.op, p->slice_start, e->area_cm2, e->ms.I,
+                        on ? e->istim : NULL, e->src);
+  /* C(V) frozen at the step start (charge form to O(alpha dV^2)): a first-order term even in
+   * the second-order scheme, but alpha V dV ~ 1e-5 of C per step here, far below its error */
+  if (e->alpha_mV2 > 0) {
+    ptrdiff_t nn = (ptrdiff_t)e->cable.nf * ld;
+    for (ptrdiff_t i = 0; i < nn; i++) e->cscale[i] = 1.0 + e->alpha_mV2 * e->v[i] * e->v[i];
+    cable_scale_capacitance(&e->cable, e->cscale);
+  }
+  CableStepInfo info;
+  /* gnode is NULL unless linearized: then cable_step_lin is cable_step */
+  int rc = cable_step_lin(&e->cable, e->v, e->src, e->gnode, e->dt, (CableMethod)e->method,
+                          &info, err);
+  ns_timer_stop(tm, tcab);
+  if (rc) {
+    char m[NS_ERR_MAX];
+    snprintf(m, sizeof m, "%s", err->msg);
+    ns_err(err, "at t = %.6g ms: %s", t, m);
+    return rc;
+  }
+  if (rl2) { /* Strang: the second half of the gate step at the new V */
+    ns_timer_start(tm, tmem);
+    gather_patch_voltage(p->n, p->fibre, p->k, ld, e->v, e->v_patch);
+    bad = membrane_state_step(&e->ms, &e->mp, MEMBRANE_GATES_RL, e->fast, 0.5 * e->dt, e->v_patch);
+    ns_timer_stop(tm, tmem);
+    if (bad) return membrane_trouble(e, t + 0.5 * e->dt, t + e->dt, err);
+  }
+  e->steps++;
+  return NS_OK;
+}

@@ -1,0 +1,50 @@
+/* Private to the electrical module: struct Elec and the helpers its three files share
+ * (elec.c: create, destroy, step, checkpoint; elec_scene.c: the scene -> module parameter
+ * conversion; elec_observe.c: probes, spikes, conduction velocity, outputs, reports). */
+#pragma once
+
+#include "cable_impl.h"
+#include "elec.h"
+#include "membrane_impl.h"
+
+enum { Q_T, Q_V, Q_M, Q_H, Q_N, Q_THETA, Q_ENA, Q_EK, NQ }; /* probe quantities */
+#define SPIKE_CAP 256
+
+struct Elec {
+  const Geometry *g;
+  MembraneParams mp;
+  MembraneState ms;
+  MembraneGates scheme;
+  CableMethod method;
+  int fast, nz, linearized;
+  Cable cable;
+  CableStim stim;
+  int have_stim;
+  double dt, alpha_mV2, t_end;
+  double *v, *src, *istim, *cscale; /* nf*ld; cscale: C(V)/C0 */
+  double *gnode;                  /* nf*ld: sum of patch dI/dV x area (linearized only) */
+  double *v_patch, *area_cm2;     /* per patch */
+  double *ac_target, trauma_strain; /* per patch: AC once traumatised; the strain that does it */
+  int nprobe, *probe_fibre, *probe_node, nsamp, cap;
+  double *samples, *v_prev;       /* [probe][NQ][cap] */
+  double *vprof;                  /* every slice potential at the probe times [fibre][k][cap] */
+  MembraneSpikeDetector *spk;
+  double *spike_times;            /* [probe][SPIKE_CAP] */
+  CableCvProbe *cv;
+  long steps;
+};
+
+/* Area-weighted slice values: channel densities, gates, reversal potentials. */
+typedef struct {
+  double gNa, gK, gL, cm, m, h, n, ENa, EK, ac, eps, eps_pl, area;
+} SliceMean;
+SliceMean elec_slice_mean(const Elec *e, int f, int k);
+
+/* elec_scene.c: per-patch channel densities, areas and strains from the scene; the cable
+ * from the geometry and the slices' membranes; the stimulus. */
+int elec_patch_parameters(Elec *e, const Scene *s, NsError *err);
+int elec_cable_from_geometry(Cable *c, const Scene *s, const Geometry *g, const double *cm_node,
+                             const double *area_node, NsError *err);
+int elec_setup_stimulus(Elec *e, const Scene *s, NsError *err);
+/* elec_observe.c: probe buffers, spike detectors and CV probes. */
+int elec_setup_probes(Elec *e, const Scene *s);
