@@ -2,14 +2,15 @@
  * membrane and cables; mechanics-only scenes visit the probe times and solve only when the load
  * changes (quasistatic) or integrate (dynamic); with both, the solid is brought up to date after
  * every membrane step whose interval holds a load change. Time is n * dt (no accumulated
- * drift). With both modules the two are coupled both ways (see Coupling). */
+ * drift). With both modules the two are coupled both ways (coupling.c). The loop holds only
+ * the modules' opaque handles. */
 #include "sim.h"
 
 #include <math.h>
 #include <string.h>
 
 #include "nervesim/common.h"
-#include "nervesim/kernels/couple.h"
+#include "coupling.h"
 #include "electric/elec.h"
 #include "sim_mech.h"
 #include "sim_probes.h"
@@ -38,59 +39,16 @@ int sim_check(const Scene *s, const Geometry *g, NsError *err) {
   return NS_OK;
 }
 
-/* Both ways coupled when both modules run: the piezo eigenstrain goes to the solid when some
- * patch's V moved piezo_tol_mV since the last piezo equilibrium; the solid's patch strains go
- * to the membrane after every solve. */
-typedef struct {
-  int piezo, strain;
-  double kappa_nm_per_mV, tol_mV;
-  double *vrest, *vref, *weight, *cell_volume; /* per patch, per cell */
-  double *eps, *eps_pl;                        /* per patch: the solid's strains */
-  long piezo_solves;
-} Coupling;
-
 typedef struct {
   Elec *e;
   Mechs *m;
+  Coupling *c;
   hid_t out;
-  Coupling c;
   const Geometry *g;
   /* loop counters: steps done, next probe / snapshot / checkpoint multiple, snapshots written */
   long n, next_probe, next_snap, next_ckpt;
   int nsnap;
 } Run;
-
-static int coupling_create(Run *r, const Scene *s, const Geometry *g) {
-  Coupling *c = &r->c;
-  memset(c, 0, sizeof *c);
-  if (!r->e || !r->m) return NS_OK;
-  c->piezo = s->coupling.piezo, c->strain = s->coupling.strain;
-  c->kappa_nm_per_mV = s->coupling.piezo_nm_per_100mV / 100.0;
-  c->tol_mV = s->coupling.piezo_tol_mV;
-  ptrdiff_t np = g->patches.n, nc = g->grid.ncell;
-  c->vrest = ns_alloc_double(np), c->vref = ns_alloc_double(np);
-  c->weight = ns_alloc_double(np), c->cell_volume = ns_alloc_double(nc);
-  c->eps = ns_alloc_double(np), c->eps_pl = ns_alloc_double(np);
-  if (!c->vrest || !c->vref || !c->weight || !c->cell_volume || !c->eps || !c->eps_pl)
-    return NS_ERR_MEMORY;
-  const double *v = elec_patch_voltage(r->e);
-  for (ptrdiff_t p = 0; p < np; p++) {
-    c->vrest[p] = c->vref[p] = v[p];
-    /* piezo only where the membrane is active: nodes of Ranvier in myelinated fibres */
-    c->weight[p] = g->bundle.myelinated ? g->patches.node_fraction[p] : 1.0;
-  }
-  for (ptrdiff_t cell = 0; cell < nc; cell++) {
-    int i, j, k;
-    grid_cell_ijk(&g->grid, cell, &i, &j, &k);
-    c->cell_volume[cell] = g->grid.hx[i] * g->grid.hy[j] * g->grid.hz[k];
-  }
-  return NS_OK;
-}
-
-static void coupling_destroy(Coupling *c) {
-  ns_free(c->vrest), ns_free(c->vref), ns_free(c->weight), ns_free(c->cell_volume);
-  ns_free(c->eps), ns_free(c->eps_pl);
-}
 
 static int snapshot(Run *r, double t_ms) {
   int rc = 0;
@@ -104,48 +62,27 @@ static int snapshot(Run *r, double t_ms) {
   return rc ? NS_ERR_IO : NS_OK;
 }
 
-/* Advance modules from step n to n+1 of length dt; the mechanics solves when its load moved. */
+/* Advance modules from step n to n+1 of length dt; the mechanics solves when its load moved
+ * or the piezo eigenstrain changed, and the membrane then sees the solid's new strains. */
 static int advance(Run *r, double t, double t1, NsTimers *tm, NsError *err) {
   int rc = NS_OK;
   if (r->e) rc = elec_step(r->e, t, tm, err);
   int solve = r->m && mechs_load_changes(r->m, t, t1);
-  Coupling *c = &r->c;
-  if (!rc && c->piezo) {
-    int id = ns_timer_id(tm, "coupling");
-    ns_timer_start(tm, id);
-    const double *v = elec_patch_voltage(r->e);
-    ptrdiff_t np = r->g->patches.n;
-    if (couple_max_change(np, v, c->vref) > c->tol_mV) {
-      MechState *st = mechs_state(r->m);
-      couple_piezo_eigenstrain(np, r->g->patches.cell, r->g->patches.nx, r->g->patches.ny,
-                               r->g->patches.area, c->weight, v, c->vrest, c->kappa_nm_per_mV,
-                               c->cell_volume, st->cs, st->eig);
-      memcpy(c->vref, v, (size_t)np * sizeof(double));
-      c->piezo_solves++;
-      solve = 1;
-    }
-    ns_timer_stop(tm, id);
-  }
+  if (!rc && coupling_piezo(r->c, tm)) solve = 1;
   if (!rc && solve) rc = mechs_advance(r->m, t1, tm, err);
-  if (!rc && solve && c->strain) {
-    if (mechs_patch_strains(r->m, c->eps, c->eps_pl)) elec_set_patch_strains(r->e, c->eps, c->eps_pl);
-    elec_update_trauma(r->e);
-  }
+  if (!rc && solve) coupling_strains(r->c);
   return rc;
 }
 
 /* Everything a resume needs besides the modules' own tables: the loop counters and the
  * coupling's piezo reference voltages and update counter. */
 static int run_state_io(Run *r, CkptIO *io) {
-  Coupling *c = &r->c;
-  size_t np = (size_t)r->g->patches.n;
-  const CkptField t[] = {
+  CkptField t[4 + COUPLING_NFIELD] = {
       CKPT_VAL("n", &r->n), CKPT_VAL("next_probe", &r->next_probe),
       CKPT_VAL("next_snap", &r->next_snap), CKPT_VAL("nsnap", &r->nsnap),
-      CKPT_ARR("vrest", c->vrest, np), CKPT_ARR("vref", c->vref, np),
-      CKPT_VAL("piezo_solves", &c->piezo_solves),
   };
-  int rc = ckpt_table(io, "/state/loop", t, sizeof t / sizeof *t);
+  size_t nt = 4 + coupling_state_fields(r->c, t + 4); /* the table's order as ever */
+  int rc = ckpt_table(io, "/state/loop", t, nt);
   if (!rc && r->e) rc = elec_state_io(r->e, io);
   if (!rc && r->m) rc = mechs_state_io(r->m, io);
   return rc;
@@ -226,7 +163,7 @@ int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const 
   ns_timer_start(o->timers, te);
   int rc = s->membrane.enabled ? elec_create(&r.e, s, g, err) : NS_OK;
   if (!rc && s->mechanics.enabled) rc = mechs_create(&r.m, s, g, err);
-  if (!rc) rc = coupling_create(&r, s, g);
+  if (!rc) rc = coupling_create(&r.c, s, g, r.e, r.m);
   if (!rc && o->resume > 0) rc = run_restore(&r, o, err);
   ns_timer_stop(o->timers, te);
   double t_end = s->scene.t_end_ms, probe_dt = s->output.probe_interval_ms;
@@ -285,19 +222,19 @@ int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const 
     if (r.e) elec_summary(r.e, s, sum);
     if (r.m) mechs_summary(r.m, sum);
     if (probes_paper(s, g, r.e, r.m, out, sum)) rc = NS_ERR_IO;
-    if (r.c.piezo && io_attr_f64(out, "/mechanics", "piezo_updates", (double)r.c.piezo_solves)) rc = NS_ERR_IO;
+    if (coupling_write(r.c, out)) rc = NS_ERR_IO;
     if (o->report) {
       fprintf(o->report, "run: %ld steps of %.6g ms", steps, dt);
       if (r.m) {
         long inc, evals;
         mechs_counts(r.m, &inc, &evals);
         fprintf(o->report, "; mechanics: %ld increments (%ld piezo re-solves), %ld force "
-                "evaluations", inc, r.c.piezo_solves, evals);
+                "evaluations", inc, coupling_piezo_solves(r.c), evals);
       }
       fprintf(o->report, "\n");
     }
   }
-  coupling_destroy(&r.c);
+  coupling_destroy(r.c);
   elec_destroy(r.e);
   mechs_destroy(r.m);
   return rc;
