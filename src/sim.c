@@ -62,11 +62,12 @@ static int snapshot(Run *r, double t_ms) {
   return rc ? NS_ERR_IO : NS_OK;
 }
 
-/* Advance modules from step n to n+1 of length dt; the mechanics solves when its load moved
+/* Advance modules from step n to n+1, from t to t1 (the loop is the one clock: every module
+ * advances to t1, the last step clipped to t_end); the mechanics solves when its load moved
  * or the piezo eigenstrain changed, and the membrane then sees the solid's new strains. */
 static int advance(Run *r, double t, double t1, NsTimers *tm, NsError *err) {
   int rc = NS_OK;
-  if (r->e) rc = elec_step(r->e, t, tm, err);
+  if (r->e) rc = elec_step(r->e, t, t1, tm, err);
   int solve = r->m && mechs_load_changes(r->m, t, t1);
   if (!rc && coupling_piezo(r->c, tm)) solve = 1;
   if (!rc && solve) rc = mechs_advance(r->m, t1, tm, err);

@@ -195,7 +195,7 @@ static void test_gate_out_of_range_reported(void **st) {
   assert_true(ms->cls);
   const double v0 = elec_patch_voltage(e)[7];
   ms->h_ls[7] = 1.5; /* Rush-Larsen relaxes it towards h_inf by ~0.1 % per step: still > 1 */
-  int rc = elec_step(e, 0.0, &tm, &err);
+  int rc = elec_step(e, 0.0, 0.005, &tm, &err);
   printf("  %s\n", err.msg);
   assert_int_equal(rc, NS_ERR_NUMERIC);
   assert_non_null(strstr(err.msg, "gate h_ls"));
@@ -235,7 +235,7 @@ static double *lin_run_x(const char *method, const char *coupling, double dt_us,
   assert_non_null(tr);
   NsTimers tm = {0};
   for (long k = 0; k < nst; k++) {
-    if (elec_step(e, k * dt_us * 1e-3, &tm, &err)) fail_msg("%s", err.msg);
+    if (elec_step(e, k * dt_us * 1e-3, (k + 1) * dt_us * 1e-3, &tm, &err)) fail_msg("%s", err.msg);
     if ((k + 1) % stride == 0)
       memcpy(tr + ((k + 1) / stride - 1) * *np, elec_patch_voltage(e), (size_t)*np * sizeof *tr);
   }
@@ -322,6 +322,111 @@ static void test_trbdf2_myelinated_no_ringing(void **st) {
   free(ref);
 }
 
+/* One clock owner: the loop passes (t, t1) and the electrical step covers exactly that
+ * interval. Two fresh bundles, one at dt = 5 us and one at 2.5 us, asked for the same
+ * 2.5 us step (the first as a clipped step) from the same state, with the stimulus on, must
+ * agree bit for bit: the shorter step is a step of t1 - t, not of the module's dt. */
+static void test_step_covers_exactly_t_to_t1(void **st) {
+  (void)st;
+  const char *s5[] = {"bundle.rows=1", "bundle.cols=1", "stimulus.fibre=1", "stimulus.start_ms=0",
+                      "scene.t_end_ms=1", "numerics.dt_us=5"};
+  const char *s25[] = {"bundle.rows=1", "bundle.cols=1", "stimulus.fibre=1", "stimulus.start_ms=0",
+                       "scene.t_end_ms=1", "numerics.dt_us=2.5"};
+  NsError err = {{0}};
+  Scene sa, sb;
+  Geometry ga, gb;
+  Elec *a = elec_of(s5, 6, &sa, &ga, &err), *b = elec_of(s25, 6, &sb, &gb, &err);
+  NsTimers tm = {0};
+  const ptrdiff_t np = ga.patches.n;
+  assert_int_equal(np, gb.patches.n);
+  assert_memory_equal(elec_patch_voltage(a), elec_patch_voltage(b), (size_t)np * sizeof(double));
+  double *v0 = malloc((size_t)np * sizeof *v0);
+  memcpy(v0, elec_patch_voltage(a), (size_t)np * sizeof *v0);
+  if (elec_step(a, 0.0, 0.0025, &tm, &err) || elec_step(b, 0.0, 0.0025, &tm, &err))
+    fail_msg("%s", err.msg);
+  const double *va = elec_patch_voltage(a), *vb = elec_patch_voltage(b);
+  double moved = 0;
+  for (ptrdiff_t i = 0; i < np; i++) moved = fmax(moved, fabs(va[i] - v0[i]));
+  assert_true(moved > 1e-6); /* the stimulus acted: a real step, not a no-op */
+  assert_memory_equal(va, vb, (size_t)np * sizeof(double));
+  free(v0);
+  /* and a step that is dt up to round-off is the module's own dt step */
+  if (elec_step(a, 0.0025, 0.0025 + 0.005 * (1 + 1e-12), &tm, &err)) fail_msg("%s", err.msg);
+  Elec *c = elec_of(s5, 6, &sa, &ga, &err);
+  if (elec_step(c, 0.0, 0.0025, &tm, &err) || elec_step(c, 0.0025, 0.0075, &tm, &err))
+    fail_msg("%s", err.msg);
+  assert_memory_equal(elec_patch_voltage(a), elec_patch_voltage(c), (size_t)np * sizeof(double));
+  assert_int_equal(elec_step(c, 0.0075, 0.0075, &tm, &err), NS_ERR_INPUT); /* not forward */
+  elec_destroy(a), elec_destroy(b), elec_destroy(c);
+  geometry_destroy(&ga), geometry_destroy(&gb);
+}
+
+/* A scene whose t_end_ms is not a multiple of the step (1 ms at 3 us: 333 steps and a clipped
+ * 1 us one) ends exactly at t_end: the last probe sample is at t = t_end, and its V is the
+ * state of the module advanced through the same (t, t1) sequence to t_end. */
+static void test_run_ends_exactly_at_t_end(void **st) {
+  (void)st;
+  const char *sets[] = {"bundle.rows=1", "bundle.cols=1", "stimulus.fibre=1",
+                        "stimulus.start_ms=0.2", "scene.t_end_ms=1", "numerics.dt_us=3",
+                        "output.probe_interval_ms=0.25"};
+  const int nsets = (int)(sizeof sets / sizeof *sets);
+  NsError err = {{0}};
+  Scene s;
+  scene_defaults(&s);
+  if (scene_load_file(&s, "scenes/bundle_electrical.ini", &err)) fail_msg("%s", err.msg);
+  for (int i = 0; i < nsets; i++)
+    if (scene_set(&s, sets[i], &err)) fail_msg("%s", err.msg);
+  if (scene_validate(&s, &err)) fail_msg("%s", err.msg);
+  Geometry g;
+  if (geometry_create(&g, &s, &err) || sim_check(&s, &g, &err)) fail_msg("%s", err.msg);
+  char path[64];
+  snprintf(path, sizeof path, "/tmp/ns_test_clock_%d.h5", (int)getpid());
+  NsH5 h;
+  if (io_create(&h, path, 1, &err)) fail_msg("%s", err.msg);
+  NsTimers t = {0};
+  SimOptions o = {.quiet = 1, .timers = &t};
+  NsSummary sum;
+  summary_init(&sum, g.bundle.nfibre);
+  SimResult res;
+  if (sim_run(&s, &g, h.file, &sum, &o, &res, &err)) fail_msg("%s", err.msg);
+  assert_int_equal(res.steps, 334);
+  assert_true(res.t_ms == 1.0);
+  double *tt = NULL, *vv = NULL;
+  size_t nt = 0, nv = 0;
+  if (io_read_f64(h.file, "/probes/f1/time_ms", &tt, &nt) ||
+      io_read_f64(h.file, "/probes/f1/V_mV", &vv, &nv))
+    fail_msg("reading the probes failed");
+  io_abort(&h);
+  summary_free(&sum);
+  assert_int_equal(nt, 5); /* 0, 0.25, 0.5, 0.75, 1 */
+  assert_int_equal(nv, 5);
+  printf("  last probe sample t = %.17g ms, V = %.12g mV\n", tt[nt - 1], vv[nv - 1]);
+  assert_true(tt[nt - 1] == 1.0);
+  /* the module driven through the loop's (t, t1): t = n dt, t1 = min((n + 1) dt, t_end) */
+  Elec *e = NULL;
+  if (elec_create(&e, &s, &g, &err)) fail_msg("%s", err.msg);
+  const double dt = elec_dt_ms(e);
+  NsTimers tm = {0};
+  for (long n = 0; n < 334; n++) {
+    double t0 = n * dt, t1 = (n + 1) * dt;
+    if (t1 > 1.0) t1 = 1.0;
+    if (elec_step(e, t0, t1, &tm, &err)) fail_msg("%s", err.msg);
+  }
+  assert_true(fabs(e->h_last - 0.001) < 1e-12); /* the last step was the clipped 1 us */
+  elec_observe(e, 1.0, 1);
+  const ElecProfile pr = elec_profile(e);
+  const int k = (int)(s.output.probe_z_fraction * pr.nz);
+  assert_true(pr.nsamp == 1 && pr.time[0] == 1.0);
+  assert_true(pr.v[(size_t)k * pr.cap] == vv[nv - 1]);
+  /* one more full 3 us step lands elsewhere: the clipped step really was 1 us */
+  if (elec_step(e, 1.0, 1.0 + dt, &tm, &err)) fail_msg("%s", err.msg);
+  elec_observe(e, 1.0 + dt, 1);
+  assert_true(elec_profile(e).v[(size_t)k * pr.cap + 1] != vv[nv - 1]);
+  free(tt), free(vv);
+  elec_destroy(e);
+  geometry_destroy(&g);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_default_bundle_fibre3_fires_alone),
@@ -334,6 +439,8 @@ int main(void) {
       cmocka_unit_test(test_gate_out_of_range_reported),
       cmocka_unit_test(test_linearized_coupling_order),
       cmocka_unit_test(test_trbdf2_myelinated_no_ringing),
+      cmocka_unit_test(test_step_covers_exactly_t_to_t1),
+      cmocka_unit_test(test_run_ends_exactly_at_t_end),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -12,6 +12,7 @@
  * the explicit current's error, perf/WORKPRECISION.md). Patches of one slice share the
  * slice's V (the cross-section is isopotential: its radial time constant is nanoseconds,
  * DESIGN §2); each keeps its own gates and strain. */
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -98,7 +99,8 @@ static int settle(Elec *e, double settle_ms, NsError *err) {
   NsTimers tm = {0};
   e->have_stim = 0;
   int rc = NS_OK;
-  for (long i = 0; i < n && !rc; i++) rc = elec_step(e, (double)(i - n) * e->dt, &tm, err);
+  for (long i = 0; i < n && !rc; i++)
+    rc = elec_step(e, (double)(i - n) * e->dt, (double)(i + 1 - n) * e->dt, &tm, err);
   e->have_stim = stim;
   e->steps = 0;
   if (rc) {
@@ -130,7 +132,7 @@ int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
   if (!e) return NS_ERR_MEMORY;
   e->g = g;
   e->nz = g->grid.nz;
-  e->dt = s->numerics.dt_us * 1e-3;
+  e->dt = e->h_last = s->numerics.dt_us * 1e-3;
   e->t_end = s->scene.t_end_ms;
   ElecEnums en;
   if (elec_enums(&en, s, err)) return NS_ERR_INPUT;
@@ -297,7 +299,21 @@ static int membrane_trouble(const Elec *e, double t0, double t1, NsError *err) {
   return NS_ERR_NUMERIC;
 }
 
-int elec_step(Elec *e, double t, NsTimers *tm, NsError *err) {
+/* The loop owns time; the step covers exactly [t, t1]. Its own dt when t1 - t is dt to
+ * round-off (the arithmetic of a full step stays bit-identical however t was formed: 1e-9 dt,
+ * widened by a few ulps of t1 for long runs where n dt itself carries that error), else the
+ * shorter t1 - t (the loop's clipped last step). */
+static double step_length(const Elec *e, double t, double t1) {
+  const double h = t1 - t, tol = 1e-9 * e->dt + 4 * DBL_EPSILON * fabs(t1);
+  return fabs(h - e->dt) <= tol ? e->dt : h;
+}
+
+int elec_step(Elec *e, double t, double t1, NsTimers *tm, NsError *err) {
+  const double dt = step_length(e, t, t1);
+  if (!(dt > 0)) {
+    ns_err(err, "electrical step from t = %.9g to %.9g ms: not a forward step", t, t1);
+    return NS_ERR_INPUT;
+  }
   const Patches *p = &e->g->patches;
   ptrdiff_t ld = e->cable.ld;
   int tmem = ns_timer_id(tm, "membrane"), tcab = ns_timer_id(tm, "cable");
@@ -305,12 +321,12 @@ int elec_step(Elec *e, double t, NsTimers *tm, NsError *err) {
   gather_patch_voltage(p->n, p->fibre, p->k, ld, e->v, e->v_patch);
   int rl2 = e->scheme == MEMBRANE_GATES_RL2;
   MembraneGates sch = rl2 ? MEMBRANE_GATES_RL : e->scheme;
-  ptrdiff_t bad = membrane_state_step(&e->ms, &e->mp, sch, e->fast, rl2 ? 0.5 * e->dt : e->dt,
+  ptrdiff_t bad = membrane_state_step(&e->ms, &e->mp, sch, e->fast, rl2 ? 0.5 * dt : dt,
                                       e->v_patch);
   ns_timer_stop(tm, tmem);
-  if (bad) return membrane_trouble(e, t, t + (rl2 ? 0.5 : 1.0) * e->dt, err);
+  if (bad) return membrane_trouble(e, t, t + (rl2 ? 0.5 : 1.0) * dt, err);
   ns_timer_start(tm, tcab);
-  int on = e->have_stim && cable_stim_fill(&e->cable, &e->stim, 1, t, e->dt, e->istim);
+  int on = e->have_stim && cable_stim_fill(&e->cable, &e->stim, 1, t, dt, e->istim);
   if (e->linearized)
     cable_kernel_gather_lin(&e->cable.op, p->slice_start, e->area_cm2, e->ms.I, e->ms.G,
                             on ? e->istim : NULL, e->src, e->gnode);
@@ -326,7 +342,7 @@ int elec_step(Elec *e, double t, NsTimers *tm, NsError *err) {
   }
   CableStepInfo info;
   /* gnode is NULL unless linearized: then cable_step_lin is cable_step */
-  int rc = cable_step_lin(&e->cable, e->v, e->src, e->gnode, e->dt, (CableMethod)e->method,
+  int rc = cable_step_lin(&e->cable, e->v, e->src, e->gnode, dt, e->method,
                           &info, err);
   ns_timer_stop(tm, tcab);
   if (rc) {
@@ -338,10 +354,11 @@ int elec_step(Elec *e, double t, NsTimers *tm, NsError *err) {
   if (rl2) { /* Strang: the second half of the gate step at the new V */
     ns_timer_start(tm, tmem);
     gather_patch_voltage(p->n, p->fibre, p->k, ld, e->v, e->v_patch);
-    bad = membrane_state_step(&e->ms, &e->mp, MEMBRANE_GATES_RL, e->fast, 0.5 * e->dt, e->v_patch);
+    bad = membrane_state_step(&e->ms, &e->mp, MEMBRANE_GATES_RL, e->fast, 0.5 * dt, e->v_patch);
     ns_timer_stop(tm, tmem);
-    if (bad) return membrane_trouble(e, t + 0.5 * e->dt, t + e->dt, err);
+    if (bad) return membrane_trouble(e, t + 0.5 * dt, t + dt, err);
   }
   e->steps++;
+  e->h_last = dt;
   return NS_OK;
 }

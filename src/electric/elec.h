@@ -20,8 +20,11 @@ typedef struct Elec Elec;
 int elec_check(const Scene *s, const Geometry *g, NsError *err);
 int elec_create(Elec **e, const Scene *s, const Geometry *g, NsError *err);
 void elec_destroy(Elec *e);
-/* One membrane step from t_ms: gates, currents, stimulus, cable. */
-int elec_step(Elec *e, double t_ms, NsTimers *tm, NsError *err);
+/* One membrane step from t_ms to exactly t1_ms (the caller owns the clock): gates,
+ * currents, stimulus, cable. The step is the module's own dt when t1 - t is dt to round-off
+ * (|t1 - t - dt| <= 1e-9 dt + 4 ulp(t1): a full step's arithmetic is bit-identical however
+ * the caller formed t and t1), else t1 - t (a clipped last step, shorter than dt). */
+int elec_step(Elec *e, double t_ms, double t1_ms, NsTimers *tm, NsError *err);
 /* Probe sampling, spike and conduction-velocity detection at time t_ms (after a step). */
 void elec_observe(Elec *e, double t_ms, int record);
 int elec_write(const Elec *e, hid_t out);

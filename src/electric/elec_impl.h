@@ -21,6 +21,7 @@ struct Elec {
   CableStim stim;
   int have_stim;
   double dt, alpha_mV2, t_end;
+  double h_last;                  /* the last step's length: dt, or the clipped last step */
   double *v, *src, *istim, *cscale; /* nf*ld; cscale: C(V)/C0 */
   double *gnode;                  /* nf*ld: sum of patch dI/dV x area (linearized only) */
   double *v_patch, *area_cm2;     /* per patch */

@@ -51,7 +51,7 @@ void elec_observe(Elec *e, double t, int record) {
     double V = e->v[f * ld + k];
     SliceMean sm = elec_slice_mean(e, f, k);
     double theta = membrane_threshold(&e->mp, sm.gNa, sm.gK, sm.gL, sm.h, sm.n, sm.ENa);
-    membrane_spike_update(&e->spk[i], t, V, (V - e->v_prev[i]) / e->dt, theta);
+    membrane_spike_update(&e->spk[i], t, V, (V - e->v_prev[i]) / e->h_last, theta);
     e->v_prev[i] = V;
     if (!record || e->nsamp >= e->cap) continue;
     double *q = e->samples + (ptrdiff_t)i * NQ * e->cap + e->nsamp;
