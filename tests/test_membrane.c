@@ -347,7 +347,9 @@ static void test_state_and_myelin(void **st) {
   /* NEURITE's thin-shell sum vs the exact log form of nested cylinders: within 1 % */
   membrane_myelin_default(&my);
   assert_int_equal(membrane_internode_series(&my, &gL, &cm), NS_OK);
-  double d = 3e-6, r0 = d / 2 + 4e-9, r1 = r0 + 45 * 18e-9, L = log(r1 / r0);
+  /* the default myelin's own dimensions (axolemma 3 nm since it follows the scene's) */
+  double d = my.axon_diameter_um * 1e-6, r0 = d / 2 + my.axolemma_thickness_nm * 1e-9;
+  double r1 = r0 + my.n_lamellae * my.lamella_thickness_nm * 1e-9, L = log(r1 / r0);
   double rmy = 4.44e6 * L / (2 * PI_), cinv = L / (2 * PI_ * 1.08e-10);
   double rm = 10.0 / (PI_ * d), cmm = 0.01 * PI_ * d;
   double gex = 0.1 / ((rm + rmy) * PI_ * d), cex = 100.0 / (1 / cmm + cinv) / (PI_ * d);

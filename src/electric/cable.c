@@ -38,6 +38,10 @@
 
 static const double PI = 3.14159265358979323846;
 
+/* Where a scene key sets a field, its value here is the key's default (src/scene_keys.c:
+ * cable.Ri_ohm_cm, membrane.cm_uF_cm2, cable.ends, cable.ephaptic, cable.rho_e_ohm_cm,
+ * cable.rkl2_stages; tests/test_elec_defaults.c). The radius is the squid axon's: the driver
+ * sets every node's from the geometry. */
 void cable_config_default(CableConfig *cfg) {
   memset(cfg, 0, sizeof *cfg);
   cfg->radius_default_um = 238.0; /* squid, physics.md (f) 5 */
@@ -45,7 +49,7 @@ void cable_config_default(CableConfig *cfg) {
   cfg->cm_default_uF_cm2 = 1.0;
   cfg->v_rest_mV = -64.996;       /* clamped ends: HH rest, physics.md (f) 1 */
   cfg->end0 = cfg->end1 = CABLE_END_SEALED;
-  cfg->rho_e_ohm_cm = 35.4;
+  cfg->rho_e_ohm_cm = 70.0;       /* cable.rho_e_ohm_cm's default (was 35.4, the axoplasm's) */
 }
 
 int cable_method_implicit(CableMethod m) {

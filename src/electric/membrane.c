@@ -33,10 +33,14 @@ void membrane_params_update(MembraneParams *p) {
 }
 
 void membrane_myelin_default(MembraneMyelin *my) {
-  /* NEURITE defaults [C ModelDB 168861 src/discretization.cpp], physics.md (c) */
+  /* NEURITE defaults [C ModelDB 168861 src/discretization.cpp], physics.md (c); where a scene
+   * key sets the field the key's default instead (bundle.membrane_thickness_nm,
+   * membrane.cm_uF_cm2, membrane.myelin_lamellae; tests/test_elec_defaults.c). The axon
+   * diameter is NEURITE's fibre: the driver sets each fibre's from the geometry. */
   my->axon_diameter_um = 3.0;
-  my->axolemma_thickness_nm = 4.0;
-  my->axolemma_R_ohm_m2 = 2.5e9 * 4e-9; /* resistivity 2.5e9 Ohm m x 4 nm = 10 Ohm m^2 */
+  my->axolemma_thickness_nm = 3.0;      /* the scene's membrane (NEURITE: 4 nm) */
+  my->axolemma_R_ohm_m2 = 2.5e9 * 4e-9; /* NEURITE's resistivity 2.5e9 Ohm m x its 4 nm:
+                                           10 Ohm m^2, kept per area */
   my->axolemma_C_uF_cm2 = 1.0;          /* 4e-11 F/m / 4 nm = 0.01 F/m^2 */
   my->n_lamellae = 45;
   my->lamella_thickness_nm = 18.0;
