@@ -477,13 +477,50 @@ static void test_point_injection(void **st) {
   assert_true(fabs(log2(e1 / e2) - 2) < 0.2);
 }
 
+/* The public API (nervesim/cable.h alone: an opaque Cable from cable_create) gives the same
+ * cable as the module's in-place init, step for step, with and without a rescaled C. */
+static void test_public_api(void **st) {
+  (void)st;
+  Cable in;
+  make(&in, 2, 50, 1.0, 1, CABLE_END_SEALED, CABLE_END_CLAMPED);
+  CableConfig cfg;
+  cable_config_default(&cfg);
+  cfg.nf = 2; cfg.n = 50; cfg.hz_m = hbuf;
+  cfg.radius_default_um = A_UM; cfg.ri_default_ohm_cm = RI; cfg.cm_default_uF_cm2 = CM;
+  cfg.gm_mS_cm2 = gmbuf; cfg.end0 = CABLE_END_SEALED; cfg.end1 = CABLE_END_CLAMPED;
+  Cable *pub = NULL;
+  NsError err;
+  assert_int_equal(cable_create(&pub, &cfg, &err), NS_OK);
+  int nf, n;
+  ptrdiff_t ld;
+  cable_layout(pub, &nf, &n, &ld);
+  assert_true(nf == 2 && n == 50 && ld == in.ld && cable_dt_expl(pub) == in.dt_expl);
+  double *a = cable_alloc_field(pub), *b = cable_alloc_field(pub), *sc = cable_alloc_field(pub);
+  for (int f = 0; f < nf; f++)
+    for (int k = 0; k < n; k++) a[f * ld + k] = b[f * ld + k] = -65.0 + 30.0 * exp(-0.01 * (k - 20) * (k - 20)), sc[f * ld + k] = 1.0 + 1e-3 * k;
+  for (int i = 0; i < 20; i++) {
+    if (i == 10) cable_scale_capacitance(pub, sc), cable_scale_capacitance(&in, sc);
+    if (i == 15) cable_scale_capacitance(pub, NULL), cable_scale_capacitance(&in, NULL);
+    assert_int_equal(cable_step(pub, a, NULL, 0.01, CABLE_TRBDF2, NULL, &err), NS_OK);
+    assert_int_equal(cable_step(&in, b, NULL, 0.01, CABLE_TRBDF2, NULL, &err), NS_OK);
+  }
+  assert_memory_equal(a, b, (size_t)(nf * ld) * sizeof *a);
+  assert_true(cable_method_implicit(CABLE_CN) && cable_method_implicit(CABLE_TRBDF2) &&
+              cable_method_implicit(CABLE_IMPLICIT) && !cable_method_implicit(CABLE_AUTO) &&
+              !cable_method_implicit(CABLE_RKL2) && !cable_method_implicit(CABLE_EXPLICIT));
+  ns_free(a), ns_free(b), ns_free(sc);
+  cable_destroy(pub);
+  cable_destroy(NULL);
+  cable_fini(&in);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_eigenmode_decay),      cmocka_unit_test(test_gaussian_spatial_order),
       cmocka_unit_test(test_rkl2_order),           cmocka_unit_test(test_rkl2_stability_bound),
       cmocka_unit_test(test_stability_limit),      cmocka_unit_test(test_charge_conservation),
       cmocka_unit_test(test_point_injection),      cmocka_unit_test(test_theta_order),
-      cmocka_unit_test(test_implicit_stability),
+      cmocka_unit_test(test_implicit_stability),   cmocka_unit_test(test_public_api),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

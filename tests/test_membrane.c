@@ -335,6 +335,15 @@ static void test_state_and_myelin(void **st) {
     assert_int_equal(membrane_state_step(&s, &p, MEMBRANE_GATES_RL, f, 0.01, V), 0);
     for (ptrdiff_t i = 0; i < s.n; ++i) assert_true(fabs(s.I[i]) < 1e-12 && s.G[i] > 0.3);
   }
+  /* the public, opaque state: the same currents as the embedded one */
+  MembraneState *pub = NULL;
+  assert_int_equal(membrane_state_create(&pub, 5003, 1), NS_OK);
+  membrane_state_set_steady(pub, &p, V);
+  for (int f = 0; f < 2; ++f) /* the same two steps as s */
+    assert_int_equal(membrane_state_step(pub, &p, MEMBRANE_GATES_RL, f, 0.01, V), 0);
+  assert_memory_equal(membrane_state_current(pub), s.I, 5003 * sizeof(double));
+  membrane_state_destroy(pub);
+  membrane_state_destroy(NULL);
   membrane_state_fini(&s);
   ns_free(V);
   /* internode: no myelin gives back the axolemma (R_m = 10 Ohm m^2 -> 0.01 mS/cm^2) */
