@@ -12,7 +12,8 @@
 
 #include <cmocka.h>
 
-#include "nervesim/membrane.h"
+/* Tests the module's internals: the private header gives struct MembraneState (its I and G arrays) and membrane_state_init/fini. */
+#include "../src/electric/membrane_impl.h"
 
 /* Textbook rates (physics.md c) in long double; expm1l keeps the singular points exact. */
 static long double xexp(long double x) { return x == 0 ? 1.0L : x / -expm1l(-x); }
@@ -324,7 +325,7 @@ static void test_state_and_myelin(void **st) {
   (void)st;
   MembraneParams p = params();
   MembraneState s;
-  assert_int_equal(membrane_state_create(&s, 5003, 1), NS_OK);
+  assert_int_equal(membrane_state_init(&s, 5003, 1), NS_OK);
   assert_true(s.ld % NS_PAD == 0 && ((uintptr_t)s.m_ls % NS_ALIGN) == 0);
   double rest = membrane_rest_potential(&p, 120, 36, 0.3, 0.0, 0.0, 0.0);
   double *V = ns_alloc_double(s.n);
@@ -334,7 +335,16 @@ static void test_state_and_myelin(void **st) {
     assert_int_equal(membrane_state_step(&s, &p, MEMBRANE_GATES_RL, f, 0.01, V), 0);
     for (ptrdiff_t i = 0; i < s.n; ++i) assert_true(fabs(s.I[i]) < 1e-12 && s.G[i] > 0.3);
   }
-  membrane_state_destroy(&s);
+  /* the public, opaque state: the same currents as the embedded one */
+  MembraneState *pub = NULL;
+  assert_int_equal(membrane_state_create(&pub, 5003, 1), NS_OK);
+  membrane_state_set_steady(pub, &p, V);
+  for (int f = 0; f < 2; ++f) /* the same two steps as s */
+    assert_int_equal(membrane_state_step(pub, &p, MEMBRANE_GATES_RL, f, 0.01, V), 0);
+  assert_memory_equal(membrane_state_current(pub), s.I, 5003 * sizeof(double));
+  membrane_state_destroy(pub);
+  membrane_state_destroy(NULL);
+  membrane_state_fini(&s);
   ns_free(V);
   /* internode: no myelin gives back the axolemma (R_m = 10 Ohm m^2 -> 0.01 mS/cm^2) */
   MembraneMyelin my;
@@ -346,7 +356,9 @@ static void test_state_and_myelin(void **st) {
   /* NEURITE's thin-shell sum vs the exact log form of nested cylinders: within 1 % */
   membrane_myelin_default(&my);
   assert_int_equal(membrane_internode_series(&my, &gL, &cm), NS_OK);
-  double d = 3e-6, r0 = d / 2 + 4e-9, r1 = r0 + 45 * 18e-9, L = log(r1 / r0);
+  /* the default myelin's own dimensions (axolemma 3 nm since it follows the scene's) */
+  double d = my.axon_diameter_um * 1e-6, r0 = d / 2 + my.axolemma_thickness_nm * 1e-9;
+  double r1 = r0 + my.n_lamellae * my.lamella_thickness_nm * 1e-9, L = log(r1 / r0);
   double rmy = 4.44e6 * L / (2 * PI_), cinv = L / (2 * PI_ * 1.08e-10);
   double rm = 10.0 / (PI_ * d), cmm = 0.01 * PI_ * d;
   double gex = 0.1 / ((rm + rmy) * PI_ * d), cex = 100.0 / (1 / cmm + cinv) / (PI_ * d);
