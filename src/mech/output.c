@@ -4,7 +4,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "mech_internal.h"
+#include "mech_impl.h"
 
 void mech_cell_F(const MechState *st, ptrdiff_t c, double F[9]) {
   const Grid *g = st->g;

@@ -5,7 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "mech_internal.h"
+#include "mech_impl.h"
 
 void mech_params_default(MechParams *p) {
   memset(p, 0, sizeof *p);

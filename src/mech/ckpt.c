@@ -8,7 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "mech_internal.h"
+#include "mech_impl.h"
 #include "nervesim/checkpoint.h"
 
 static int history_reserve(MechHistory *h, ptrdiff_t n) {

@@ -19,7 +19,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "mech_internal.h"
+#include "mech_impl.h"
 
 /* free-component dot products */
 double mech_internal_dot_free(const MechState *st, const double *a, const double *b) {

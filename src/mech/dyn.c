@@ -3,7 +3,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "mech_internal.h"
+#include "mech_impl.h"
 
 static int bnd_push(MechState *st, ptrdiff_t n) {
   if (st->nbnd == st->cap_bnd) {

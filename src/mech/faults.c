@@ -5,7 +5,7 @@
 #include <math.h>
 #include <stdio.h>
 
-#include "mech_internal.h"
+#include "mech_impl.h"
 
 static double det3(const double F[9]) {
   return F[0] * (F[4] * F[8] - F[5] * F[7]) - F[1] * (F[3] * F[8] - F[5] * F[6]) +

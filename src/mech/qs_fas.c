@@ -49,7 +49,7 @@
 #include <string.h>
 #include <time.h>
 
-#include "mech_internal.h"
+#include "mech_impl.h"
 
 #define MG_MAXLEV 16
 #define MG_DENSE_MAX 1536  /* coarsest dofs solved by a dense LDL^T (else Chebyshev sweeps) */
