@@ -21,6 +21,9 @@
 
 #include "nervesim/grid.h"
 #include "nervesim/mech.h"
+/* White-box for the kernel rows only: they drive the force kernel and the node update on a
+ * state's own arrays (src/mech/mech_impl.h); the production rows use the public API. */
+#include "../src/mech/mech_impl.h"
 
 #define REPS 9
 
@@ -76,15 +79,18 @@ static int production_once(int load, double *t, long *evals, double *uz) {
   mech_params_default(&p);
   if (load == 0) p.load.stretch = 1, p.load.end_displacement_m = 0.05 * 20e-6;
   else p.load.pressure_Pa = 192e3;
-  MechState st;
-  if (mech_create(&st, &g, &p, NULL) != NS_OK) return 0;
+  MechState *st;
+  if (mech_create(&st, &g, &p, NULL, NULL) != NS_OK) return 0;
   MechSolveInfo a, b;
   double t0 = now();
-  int ok = mech_advance(&st, 3e-3, &a) == NS_OK && mech_advance(&st, 70e-3, &b) == NS_OK;
+  int ok = mech_advance(st, 3e-3, &a) == NS_OK && mech_advance(st, 70e-3, &b) == NS_OK;
   *t = now() - t0;
   *evals = a.iterations + b.iterations;
-  *uz = st.u[2 * st.ns + st.nnode - 1];
-  mech_destroy(&st);
+  ptrdiff_t ns;
+  MechCounts n;
+  mech_counts(st, &n);
+  *uz = mech_displacement(st, &ns)[2 * ns + n.nnode - 1];
+  mech_destroy(st);
   grid_destroy(&g);
   return ok;
 }
@@ -118,37 +124,37 @@ int main(int argc, char **argv) {
     mech_params_default(&p);
     if (!plastic)
       for (int r = 0; r < 3; r++) p.mat[r].npts = 0;
-    MechState st;
-    if (mech_create(&st, &g, &p, NULL)) return 1;
+    MechState *st;
+    if (mech_create(&st, &g, &p, NULL, NULL)) return 1;
     /* committed state: plastic -> at yield under axial stress, so every trial returns */
-    for (ptrdiff_t c = 0; c < st.ncell; c++) st.sig_n[2 * st.cs + c] = plastic ? 0.25e9 : 0.1e9;
-    for (ptrdiff_t n = 0; n < st.nnode; n++) {
+    for (ptrdiff_t c = 0; c < st->ncell; c++) st->fld.sig_n[2 * st->cs + c] = plastic ? 0.25e9 : 0.1e9;
+    for (ptrdiff_t n = 0; n < st->nnode; n++) {
       int i = (int)(n % (nx + 1)), k = (int)(n / ((ptrdiff_t)(nx + 1) * (ny + 1)));
-      st.u[2 * st.ns + n] = 1e-3 * k * 20e-6 / nz + 1e-9 * sin(0.1 * i);
-      st.minv[n] = 1e-3;
+      st->fld.u[2 * st->ns + n] = 1e-3 * k * 20e-6 / nz + 1e-9 * sin(0.1 * i);
+      st->fld.minv[n] = 1e-3;
     }
     MechHexArgs a;
     memset(&a, 0, sizeof a);
-    a.nx = nx, a.ny = ny, a.nz = nz, a.hx = g.hx, a.hy = g.hy, a.hz = g.hz, a.ns = st.ns, a.cs = st.cs;
-    a.u = st.u, a.u_n = st.u_n, a.sig_n = st.sig_n, a.ep_n = st.ep_n, a.be_n = st.be_n;
-    a.mat = st.matk, a.hg_kappa = 0.05, a.layer_sums = st.layer_sums, a.r = st.r;
-    MechRelaxArgs ra = {st.nnode, st.ns, st.minv, st.bc, st.r, st.rprev, st.v, st.u, NULL,
-                        0.99, 1.0, 0.0, 0.0, st.rpart};
+    a.nx = nx, a.ny = ny, a.nz = nz, a.hx = g.hx, a.hy = g.hy, a.hz = g.hz, a.ns = st->ns, a.cs = st->cs;
+    a.u = st->fld.u, a.u_n = st->fld.u_n, a.sig_n = st->fld.sig_n, a.ep_n = st->fld.ep_n, a.be_n = st->fld.be_n;
+    a.mat = st->matk, a.hg_kappa = 0.05, a.layer_sums = st->fld.layer_sums, a.r = st->fld.r;
+    MechRelaxArgs ra = {st->nnode, st->ns, st->fld.minv, st->fld.bc, st->fld.r, st->fld.rprev, st->fld.v, st->fld.u, NULL,
+                        0.99, 1.0, 0.0, 0.0, st->fld.rpart};
     /* verification: against the reference kernel, and bit-identical repeat */
-    double *rref = ns_alloc_double(3 * st.ns), *r2 = ns_alloc_double(3 * st.ns);
+    double *rref = ns_alloc_double(3 * st->ns), *r2 = ns_alloc_double(3 * st->ns);
     MechHexSums hs;
     a.r = rref;
     mech_hex8_forces_ref(&a, &hs);
-    a.r = st.r;
+    a.r = st->fld.r;
     mech_hex8_forces(&a, &hs);
     ptrdiff_t npl = hs.nplastic;
     double fm = 0, df = 0;
-    for (ptrdiff_t i = 0; i < 3 * st.ns; i++) fm = fmax(fm, fabs(rref[i])), df = fmax(df, fabs(rref[i] - st.r[i]));
-    memcpy(r2, st.r, 3 * st.ns * sizeof(double));
+    for (ptrdiff_t i = 0; i < 3 * st->ns; i++) fm = fmax(fm, fabs(rref[i])), df = fmax(df, fabs(rref[i] - st->fld.r[i]));
+    memcpy(r2, st->fld.r, 3 * st->ns * sizeof(double));
     mech_hex8_forces(&a, &hs);
-    int verified = df <= 1e-12 * fm && !memcmp(r2, st.r, 3 * st.ns * sizeof(double));
+    int verified = df <= 1e-12 * fm && !memcmp(r2, st->fld.r, 3 * st->ns * sizeof(double));
     printf("# %s: %td of %td cells return; kernel vs reference %.1e; verified %d\n",
-           plastic ? "plastic" : "elastic", npl, st.ncell, df / fm, verified);
+           plastic ? "plastic" : "elastic", npl, st->ncell, df / fm, verified);
     for (int th = 1; th <= 2; th++) {
       double bw = triad(th);
       omp_set_num_threads(th);
@@ -168,7 +174,7 @@ int main(int argc, char **argv) {
       }
       qsort(tk, REPS, sizeof *tk, cmp);
       qsort(ts, REPS, sizeof *ts, cmp);
-      double ik = st.ncell / tk[REPS / 2], is = st.ncell / ts[REPS / 2];
+      double ik = st->ncell / tk[REPS / 2], is = st->ncell / ts[REPS / 2];
       const char *nm = plastic ? "mech_sweep_plastic" : "mech_sweep_elastic";
       const char *nk = plastic ? "mech_hex8_plastic" : "mech_hex8_elastic";
       const double fk = FLOPS_KERNEL_ELASTIC + (plastic ? FLOPS_RETURN : 0);
@@ -179,7 +185,7 @@ int main(int argc, char **argv) {
       printf("# triad %d thread(s): %.2f GB/s\n", th, bw / 1e9);
     }
     ns_free(rref), ns_free(r2);
-    mech_destroy(&st);
+    mech_destroy(st);
   }
   grid_destroy(&g);
   if (argc > 2 && atoi(argv[2]) == 0) return 0;  /* bench_mech N 0: kernels only */

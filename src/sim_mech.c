@@ -17,7 +17,8 @@ static const char *MQUNIT[NMQ] = {"ms", "nm", "nm", "1", "1", "1"};
 
 struct Mechs {
   const Geometry *g;
-  MechState st;
+  MechState *st;
+  int dynamic;                   /* mechanics.mode = dynamic: solves at every step */
   double on_ms, off_ms, ramp_ms;
   ptrdiff_t np, *pcell;          /* patch cells (ptrdiff_t for the sampler) */
   double *pnormal, *eps_log, *areal, *ep; /* per patch, refreshed after each solve */
@@ -32,12 +33,8 @@ struct Mechs {
   long solves, sweeps;
 };
 
-MechState *mechs_state(Mechs *m) { return &m->st; }
-
 void mechs_set_eigenstrain(Mechs *m, const double *eig, ptrdiff_t cs) {
-  MechState *st = &m->st;
-  for (int q = 0; q < 6; q++)
-    memcpy(st->eig + q * st->cs, eig + q * cs, (size_t)st->ncell * sizeof(double));
+  mech_set_eigenstrain(m->st, eig, cs);
 }
 
 /* The solid (mech_state_io) plus the driver's patch samples, flags, probe buffers and
@@ -54,7 +51,28 @@ int mechs_state_io(Mechs *m, CkptIO *io) {
       CKPT_VAL("solves", &m->solves), CKPT_VAL("sweeps", &m->sweeps),
   };
   int rc = ckpt_table(io, "/state/mechs", t, sizeof t / sizeof *t);
-  return rc ? rc : mech_state_io(&m->st, io, "/state/mech");
+  return rc ? rc : mech_state_io(m->st, io, "/state/mech");
+}
+
+/* Scene enums (nervesim/scene.h, the stored value of each key) -> module enums: one row each,
+ * so that neither side's numbering leaks into the other. */
+typedef struct {
+  int scene, mech;
+} EnumRow;
+#define NS_ARRAY_N(a) ((int)(sizeof(a) / sizeof *(a)))
+static const EnumRow MODES[] = {{NS_MECH_QUASISTATIC, MECH_QUASISTATIC},
+                                {NS_MECH_DYNAMIC, MECH_DYNAMIC}};
+static const EnumRow FORMS[] = {{NS_FORM_JAUMANN, MECH_FORM_JAUMANN}, {NS_FORM_LOG, MECH_FORM_LOG}};
+static const EnumRow RELEASES[] = {{NS_RELEASE_FORCE, MECH_RELEASE_FORCE},
+                                   {NS_RELEASE_DISPLACEMENT, MECH_RELEASE_DISPLACEMENT}};
+static const EnumRow SOLVERS[] = {
+    {NS_SOLVER_RELAX, MECH_QS_RELAX}, {NS_SOLVER_FAS, MECH_QS_FAS}, {NS_SOLVER_CG, MECH_QS_CG}};
+
+static int enum_row(const EnumRow *t, int n, int v, int *out, const char *key, NsError *err) {
+  for (int i = 0; i < n; i++)
+    if (t[i].scene == v) return *out = t[i].mech, 1;
+  ns_err(err, "[mechanics] %s: no module value for the scene's %d", key, v);
+  return 0;
 }
 
 static void material_from_scene(MechMaterial *mat, const Scene *s, int region, NsError *err,
@@ -64,9 +82,9 @@ static void material_from_scene(MechMaterial *mat, const Scene *s, int region, N
   mat->nu = s->material.region_nu.n ? s->material.region_nu.v[region] : s->material.nu;
   mat->density_kg_m3 = s->material.density_kg_m3;
   const NsList *sy = &s->material.hardening_stress_GPa, *es = &s->material.hardening_strain;
-  if (s->material.hardening == 2) { /* elastic */
+  if (s->material.hardening == NS_HARDENING_ELASTIC) {
     mat->npts = 0;
-  } else if (s->material.hardening == 0) { /* abaqus: (stress, plastic strain) */
+  } else if (s->material.hardening == NS_HARDENING_ABAQUS) { /* (stress, plastic strain) */
     mat->npts = sy->n;
     for (int i = 0; i < sy->n; i++) mat->sy_Pa[i] = sy->v[i] * 1e9, mat->ep[i] = es->v[i];
     if (mat->ep[0] != 0) {
@@ -74,7 +92,7 @@ static void material_from_scene(MechMaterial *mat, const Scene *s, int region, N
               "initial yield point), got %g", mat->ep[0]);
       *rc = NS_ERR_INPUT;
     }
-  } else { /* literal: (stress, total strain) */
+  } else { /* NS_HARDENING_LITERAL: (stress, total strain) */
     double eps[MECH_MAXPTS], sig[MECH_MAXPTS];
     for (int i = 0; i < sy->n; i++) eps[i] = es->v[i], sig[i] = sy->v[i] * 1e9;
     if (mech_material_set_total_strain_table(mat, sy->n, eps, sig)) {
@@ -87,9 +105,19 @@ static void material_from_scene(MechMaterial *mat, const Scene *s, int region, N
 int mechs_params(MechParams *p, const Scene *s, const Geometry *g, NsError *err) {
   mech_params_default(p);
   int rc = NS_OK;
-  p->mode = s->mechanics.mode ? MECH_DYNAMIC : MECH_QUASISTATIC;
-  p->formulation = s->mechanics.formulation ? MECH_FORM_LOG : MECH_FORM_JAUMANN;
-  p->load.release = s->mechanics.release ? MECH_RELEASE_DISPLACEMENT : MECH_RELEASE_FORCE;
+  /* the module enums are distinct types: each goes through an int */
+  int mode, form, release, solver;
+  if (!enum_row(MODES, NS_ARRAY_N(MODES), (int)s->mechanics.mode, &mode, "mode", err) ||
+      !enum_row(FORMS, NS_ARRAY_N(FORMS), (int)s->mechanics.formulation, &form, "formulation",
+                err) ||
+      !enum_row(RELEASES, NS_ARRAY_N(RELEASES), (int)s->mechanics.release, &release, "release",
+                err) ||
+      !enum_row(SOLVERS, NS_ARRAY_N(SOLVERS), (int)s->mechanics.solver, &solver, "solver", err))
+    return NS_ERR_INPUT;
+  p->mode = (MechMode)mode;
+  p->formulation = (MechFormulation)form;
+  p->load.release = (MechRelease)release;
+  p->qs_solver = (MechQsSolver)solver;
   for (int r = 0; r < NS_NREGION && !rc; r++) material_from_scene(&p->mat[r], s, r, err, &rc);
   p->load.on_s = s->load.on_ms * 1e-3;
   p->load.off_s = s->load.off_ms * 1e-3;
@@ -97,7 +125,6 @@ int mechs_params(MechParams *p, const Scene *s, const Geometry *g, NsError *err)
   p->load.pressure_Pa = s->load.type == NS_LOAD_PRESSURE ? s->load.pressure_kPa * 1e3 : 0.0;
   p->load.stretch = s->load.type == NS_LOAD_STRETCH;
   p->load.end_displacement_m = p->load.stretch ? s->load.stretch_percent / 100 * g->bundle.length : 0;
-  p->qs_solver = (MechQsSolver)s->mechanics.solver;
   p->qs_elastic_increment = s->mechanics.elastic_increment;
   p->qs_elastic_strain = s->mechanics.elastic_strain;
   p->qs_cg_coarse = s->mechanics.cg_coarse;
@@ -139,8 +166,10 @@ int mechs_create(Mechs **out, const Scene *s, const Geometry *g, NsError *err) {
                                 g->bundle.nfibre, err); /* info calls this without sim_check */
   if (!rc) rc = mechs_params(&p, s, g, err);
   if (rc) return rc;
-  if ((rc = mech_create(&m->st, &g->grid, &p, g->region))) {
-    ns_err(err, "mechanics: %s", m->st.errmsg[0] ? m->st.errmsg : "cannot create the solid");
+  m->dynamic = p.mode == MECH_DYNAMIC;
+  NsError e = {{0}};
+  if ((rc = mech_create(&m->st, &g->grid, &p, g->region, &e))) {
+    ns_err(err, "mechanics: %s", e.msg[0] ? e.msg : "cannot create the solid");
     return rc;
   }
   ptrdiff_t np = m->np = g->patches.n;
@@ -177,7 +206,7 @@ int mechs_create(Mechs **out, const Scene *s, const Geometry *g, NsError *err) {
 
 void mechs_destroy(Mechs *m) {
   if (!m) return;
-  mech_destroy(&m->st);
+  mech_destroy(m->st);
   free(m->pcell);
   ns_free(m->pnormal), ns_free(m->eps_log), ns_free(m->areal), ns_free(m->ep);
   free(m->probe_fibre), free(m->probe_patch), free(m->samples);
@@ -193,16 +222,16 @@ int mechs_load_changes(const Mechs *m, double t0, double t1) {
   if (m->ramp_ms > 0 && ((t1 > m->on_ms && t0 < m->on_ms + m->ramp_ms) ||
                          (t1 > m->off_ms && t0 < m->off_ms + m->ramp_ms)))
     return 1;
-  return m->st.p.mode == MECH_DYNAMIC;
+  return m->dynamic;
 }
 
 /* The solid's fault message, plus what only the geometry knows: the region of the faulty cell
  * and the fibre it belongs to. */
 static void mechs_fault(const Mechs *m, double t_ms, NsError *err) {
-  const MechState *st = &m->st;
   char where[96] = "";
-  const ptrdiff_t c = st->fault_cell;
-  if (c >= 0 && c < st->ncell) {
+  ptrdiff_t c = -1;
+  mech_fault_info(m->st, &c, NULL);
+  if (c >= 0 && c < m->g->grid.ncell) {
     const int r = m->g->region[c], f = m->g->owner[c];
     if (r == NS_REGION_ECM)
       snprintf(where, sizeof where, "; that cell is ECM%s", f >= 0 ? " cut by a membrane" : "");
@@ -212,7 +241,8 @@ static void mechs_fault(const Mechs *m, double t_ms, NsError *err) {
     if (r == NS_REGION_ECM && f >= 0)
       snprintf(where + strlen(where), sizeof where - strlen(where), " of fibre #%d", f + 1);
   }
-  if (st->errmsg[0]) ns_err(err, "mechanics: %s%s", st->errmsg, where);
+  const NsError *e = mech_error(m->st);
+  if (e->msg[0]) ns_err(err, "mechanics: %s%s", e->msg, where);
   else ns_err(err, "mechanics: the solve at t = %.6g ms failed", t_ms);
 }
 
@@ -220,7 +250,7 @@ int mechs_advance(Mechs *m, double t_ms, NsTimers *tm, NsError *err) {
   int id = ns_timer_id(tm, "mechanics");
   ns_timer_start(tm, id);
   MechSolveInfo info;
-  int rc = mech_advance(&m->st, t_ms * 1e-3, &info);
+  int rc = mech_advance(m->st, t_ms * 1e-3, &info);
   ns_timer_stop(tm, id);
   if (!info.asleep) {
     m->fresh = 0, m->changed = 1, m->strain_pending = 1;
@@ -233,19 +263,21 @@ int mechs_advance(Mechs *m, double t_ms, NsTimers *tm, NsError *err) {
 
 static void refresh_patches(Mechs *m) {
   if (m->fresh || m->np == 0) return;
-  mech_sample_patches(&m->st, m->np, m->pcell, m->pnormal, m->eps_log, m->areal, NULL, m->ep);
+  mech_sample_patches(m->st, m->np, m->pcell, m->pnormal, m->eps_log, m->areal, NULL, m->ep);
   m->fresh = 1;
 }
 
 /* Displacement of a cell centre: the mean of its 8 nodes. */
-static void cell_displacement(const MechState *st, ptrdiff_t c, double u[3]) {
-  const Grid *g = st->g;
+static void cell_displacement(const Mechs *m, ptrdiff_t c, double u[3]) {
+  const Grid *g = &m->g->grid;
+  ptrdiff_t ns;
+  const double *du = mech_displacement(m->st, &ns);
   int i, j, k;
   grid_cell_ijk(g, c, &i, &j, &k);
   u[0] = u[1] = u[2] = 0;
   for (int d = 0; d < 8; d++) {
     ptrdiff_t n = grid_node_index(g->nx, g->ny, i + (d & 1), j + ((d >> 1) & 1), k + (d >> 2));
-    for (int a = 0; a < 3; a++) u[a] += 0.125 * st->u[a * st->ns + n];
+    for (int a = 0; a < 3; a++) u[a] += 0.125 * du[a * ns + n];
   }
 }
 
@@ -262,7 +294,7 @@ static void record_profiles(Mechs *m) {
   for (ptrdiff_t i = 0; i < m->np; i++) {
     const ptrdiff_t sl = (ptrdiff_t)p->fibre[i] * nz + p->k[i], o = sl * cap + s;
     double u[3];
-    cell_displacement(&m->st, p->cell[i], u);
+    cell_displacement(m, p->cell[i], u);
     const double w = p->area[i] / m->wsl[sl];
     q[MP_UR][o] += w * (u[0] * p->nx[i] + u[1] * p->ny[i]) * 1e9;
     q[MP_UZ][o] += w * u[2] * 1e9;
@@ -284,7 +316,7 @@ void mechs_observe(Mechs *m, double t, int record) {
   for (int i = 0; i < m->nprobe; i++) {
     ptrdiff_t q = m->probe_patch[i];
     double u[3] = {0, 0, 0}, v[NMQ];
-    if (q >= 0) cell_displacement(&m->st, m->pcell[q], u);
+    if (q >= 0) cell_displacement(m, m->pcell[q], u);
     v[MQ_T] = t, v[MQ_UX] = u[0] * 1e9, v[MQ_UZ] = u[2] * 1e9;
     v[MQ_ETOT] = q >= 0 ? m->eps_log[3 * q] : NAN, v[MQ_PE] = q >= 0 ? m->ep[q] : NAN;
     v[MQ_AREAL] = q >= 0 ? m->areal[q] : NAN;
@@ -325,7 +357,7 @@ int mechs_write(const Mechs *m, hid_t out) {
       rc = io_write_f64(out, path, m->samples + ((ptrdiff_t)i * NMQ + j) * m->cap,
                         (size_t)m->nsamp, MQUNIT[j]);
     }
-  const MechHistory *h = &m->st.hist;
+  const MechHistory *h = mech_history(m->st);
   const struct { const char *name, *unit; const double *v; } cols[] = {
       {"time_s", "s", h->time_s}, {"applied_displacement_m", "m", h->applied_displacement_m},
       {"pressure_Pa", "Pa", h->pressure_Pa}, {"reaction_force_N", "N", h->reaction_force_N},
@@ -344,14 +376,16 @@ int mechs_write(const Mechs *m, hid_t out) {
 }
 
 int mechs_snapshot(const Mechs *m, hid_t out, int index) {
-  const MechState *st = &m->st;
-  ptrdiff_t nc = st->ncell, nn = st->nnode;
+  MechCounts n;
+  mech_counts(m->st, &n);
+  ptrdiff_t nc = n.ncell, nn = n.nnode, ns;
+  const double *du = mech_displacement(m->st, &ns);
   double *ep = ns_alloc_double(nc), *vm = ns_alloc_double(nc), *u = ns_alloc_double(3 * nn);
   int rc = -1;
   if (ep && vm && u) {
-    mech_cell_outputs(st, ep, vm);
-    for (ptrdiff_t n = 0; n < nn; n++) /* interleaved xyz for XDMF vectors */
-      for (int a = 0; a < 3; a++) u[3 * n + a] = st->u[a * st->ns + n];
+    mech_cell_outputs(m->st, ep, vm);
+    for (ptrdiff_t i = 0; i < nn; i++) /* interleaved xyz for XDMF vectors */
+      for (int a = 0; a < 3; a++) u[3 * i + a] = du[a * ns + i];
     char p[128];
     snprintf(p, sizeof p, "/fields/%06d/plastic_strain", index);
     rc = io_write_f64(out, p, ep, (size_t)nc, "1");
@@ -384,12 +418,14 @@ void mechs_describe(FILE *f, const Scene *s, const Geometry *g) {
   }
   MechStepReport rep;
   /* cost at the measured ~17 ns per element-sweep on 2 threads (perf/bench_mech) */
-  if (mech_stable_step_report(&m->st, s->scene.t_end_ms * 1e-3, 17.0, &rep) == NS_OK) {
-    fprintf(f, "mechanics: %s, %td cells, %td nodes\n",
-            s->mechanics.mode ? "dynamic" : "quasistatic", m->st.ncell, m->st.nnode);
-    mech_report_print(f, &rep, m->st.p.mode);
+  if (mech_stable_step_report(m->st, s->scene.t_end_ms * 1e-3, 17.0, &rep) == NS_OK) {
+    MechCounts n;
+    mech_counts(m->st, &n);
+    fprintf(f, "mechanics: %s, %td cells, %td nodes\n", m->dynamic ? "dynamic" : "quasistatic",
+            n.ncell, n.nnode);
+    mech_report_print(f, &rep, mech_params(m->st)->mode);
   } else {
-    fprintf(f, "mechanics: stable-step report failed: %s\n", m->st.errmsg);
+    fprintf(f, "mechanics: stable-step report failed: %s\n", mech_error(m->st)->msg);
   }
   mechs_destroy(m);
 }

@@ -24,7 +24,6 @@ void mechs_observe(Mechs *m, double t_ms, int record);
 int mechs_write(const Mechs *m, hid_t out);
 int mechs_snapshot(const Mechs *m, hid_t out, int index);
 void mechs_summary(const Mechs *m, NsSummary *sum);
-MechState *mechs_state(Mechs *m);
 /* The eigenstrain the next solve sees (6 components xx yy zz yz xz xy, component q of cell c
  * at eig[q cs + c], cs >= grid ncell): copied in; a solve follows when it changed. */
 void mechs_set_eigenstrain(Mechs *m, const double *eig, ptrdiff_t cs);

@@ -50,27 +50,27 @@ static void run(int load, MechQsSolver solver, Result *out) {
   Fix f;
   assert_int_equal(grid_create_uniform(&f.g, 8, 2e-6, 8, 2e-6, 16, L), NS_OK);
   uint8_t *reg = fibres(&f.g, 0.35e-6);
-  assert_int_equal(mech_create(&f.st, &f.g, &p, reg), NS_OK);
+  assert_int_equal(mech_create(&f.st, &f.g, &p, reg, NULL), NS_OK);
   free(reg);
   MechSolveInfo si;
-  int rc = mech_advance(&f.st, 1.5e-3, &si);
-  if (rc) printf("  %s\n", f.st.errmsg);
+  int rc = mech_advance(f.st, 1.5e-3, &si);
+  if (rc) printf("  %s\n", f.st->diag.err.msg);
   assert_int_equal(rc, NS_OK);
   out->evals = si.iterations, out->max_inc = si.max_iter_increment, out->incs = si.increments;
-  out->react = mech_reaction_z0(&f.st), out->top = mech_top_displacement(&f.st);
-  const ptrdiff_t n3 = 3 * f.st.ns;
+  out->react = mech_reaction_z0(f.st), out->top = mech_top_displacement(f.st);
+  const ptrdiff_t n3 = 3 * f.st->ns;
   out->n3 = n3;
   out->u = malloc((size_t)n3 * sizeof(double));
-  memcpy(out->u, f.st.u, (size_t)n3 * sizeof(double));
+  memcpy(out->u, f.st->fld.u, (size_t)n3 * sizeof(double));
   out->umax = 0;
-  for (ptrdiff_t i = 0; i < n3; i++) out->umax = fmax(out->umax, fabs(f.st.u[i]));
-  rc = mech_advance(&f.st, 3e-3, &si);  /* unloading */
-  if (rc) printf("  %s\n", f.st.errmsg);
+  for (ptrdiff_t i = 0; i < n3; i++) out->umax = fmax(out->umax, fabs(f.st->fld.u[i]));
+  rc = mech_advance(f.st, 3e-3, &si);  /* unloading */
+  if (rc) printf("  %s\n", f.st->diag.err.msg);
   assert_int_equal(rc, NS_OK);
   out->evals += si.iterations;
   out->incs += si.increments;
   if (si.max_iter_increment > out->max_inc) out->max_inc = si.max_iter_increment;
-  mech_destroy(&f.st);
+  mech_destroy(f.st);
   grid_destroy(&f.g);
 }
 

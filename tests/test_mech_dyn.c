@@ -21,27 +21,27 @@ static void bar(Fix *f, int nxy, double w, int nz, double L, double nu, int roll
   p.load.on_s = 0, p.load.ramp_s = tr, p.load.off_s = 1.0;
   p.history_stride = 1;
   assert_int_equal(grid_create_uniform(&f->g, nxy, w, nxy, w, nz, L), NS_OK);
-  assert_int_equal(mech_create(&f->st, &f->g, &p, NULL), NS_OK);
+  assert_int_equal(mech_create(&f->st, &f->g, &p, NULL, NULL), NS_OK);
   if (rollers)
     for (int k = 0; k <= nz; k++)
       for (int j = 0; j <= nxy; j++)
         for (int i = 0; i <= nxy; i++) {
           unsigned m = (i == 0 || i == nxy ? 1u : 0u) | (j == 0 || j == nxy ? 2u : 0u);
-          if (m) mech_constrain_node(&f->st, grid_node_index(nxy, nxy, i, j, k), m);
+          if (m) mech_constrain_node(f->st, grid_node_index(nxy, nxy, i, j, k), m);
         }
 }
 
 /* Time at which uz at height k first reaches half the end displacement (linear interp.). */
 static double half_time(Fix *f, int k, double dt_max, double t_max) {
-  MechState *st = &f->st;
+  MechState *st = f->st;
   ptrdiff_t n = grid_node_index(f->g.nx, f->g.ny, 0, 0, k);
-  double target = 0.5 * st->p.load.end_displacement_m, t0 = st->time_s, u0 = st->u[2 * st->ns + n];
-  while (st->time_s < t_max) {
+  double target = 0.5 * st->p.load.end_displacement_m, t0 = st->load.time_s, u0 = st->fld.u[2 * st->ns + n];
+  while (st->load.time_s < t_max) {
     MechSolveInfo si;
-    assert_int_equal(mech_advance(st, st->time_s + dt_max, &si), NS_OK);
-    double u1 = st->u[2 * st->ns + n];
-    if (u1 >= target) return t0 + (st->time_s - t0) * (target - u0) / (u1 - u0);
-    t0 = st->time_s, u0 = u1;
+    assert_int_equal(mech_advance(st, st->load.time_s + dt_max, &si), NS_OK);
+    double u1 = st->fld.u[2 * st->ns + n];
+    if (u1 >= target) return t0 + (st->load.time_s - t0) * (target - u0) / (u1 - u0);
+    t0 = st->load.time_s, u0 = u1;
   }
   return NAN;
 }
@@ -64,11 +64,11 @@ static void wave(int rollers) {
   double t1 = half_time(&f, 3 * nz / 4, dt, tmax), t2 = half_time(&f, nz / 4, dt, tmax);
   double speed = 0.5 * L / (t2 - t1);
   MechEnergies e;
-  mech_energies(&f.st, &e);
+  mech_energies(f.st, &e);
   printf("  %s: measured %.1f m/s, expected %.1f m/s (error %.2f %%); steps %ld, dt %.3g s; "
          "energy balance %.2e of W_ext (KE %.2e, E_int %.2e, visc %.2e J)\n",
          rollers ? "dilatational (rollers, nu 0.49)" : "bar (free faces, nu 0.3)", speed, c,
-         100 * (speed / c - 1), f.st.steps, f.st.dt_s, e.balance / e.external, e.kinetic, e.internal,
+         100 * (speed / c - 1), f.st->dyn.steps, f.st->dyn.dt_s, e.balance / e.external, e.kinetic, e.internal,
          e.viscous);
   assert_true(fabs(speed / c - 1) < 0.02);
   assert_true(fabs(e.balance) < 0.01 * e.external);
@@ -91,26 +91,26 @@ static void test_step_above_limit(void **s) {
   const double L = 4e-6, h = L / nz;
   bar(&f, 1, h, nz, L, 0.49, 1, 5 * h / 4000.0);
   MechStepReport rep;
-  mech_stable_step_report(&f.st, 1e-7, 50.0, &rep);
+  mech_stable_step_report(f.st, 1e-7, 50.0, &rep);
   mech_report_print(stdout, &rep, MECH_DYNAMIC);
   double lim = rep.dt_element_s * rep.dt_bulkvisc_factor;
-  f.st.p.dt_fixed_s = 1.05 * lim;
+  f.st->p.dt_fixed_s = 1.05 * lim;
   MechSolveInfo si;
-  int rc = mech_advance(&f.st, 50 * lim, &si);
-  printf("  refused: rc %d, %s\n", rc, f.st.errmsg);
+  int rc = mech_advance(f.st, 50 * lim, &si);
+  printf("  refused: rc %d, %s\n", rc, f.st->diag.err.msg);
   assert_int_equal(rc, NS_ERR_INPUT);
-  f.st.p.allow_unstable = 1;  /* forced: the run must blow up and be caught */
-  rc = mech_advance(&f.st, 2000 * lim, &si);
-  printf("  forced: rc %d after %ld steps, %s\n", rc, f.st.steps, f.st.errmsg);
+  f.st->p.allow_unstable = 1;  /* forced: the run must blow up and be caught */
+  rc = mech_advance(f.st, 2000 * lim, &si);
+  printf("  forced: rc %d after %ld steps, %s\n", rc, f.st->dyn.steps, f.st->diag.err.msg);
   assert_int_equal(rc, NS_ERR_NUMERIC);
-  assert_non_null(strstr(f.st.errmsg, "t = "));
-  assert_non_null(strstr(f.st.errmsg, "x the element stable limit"));
+  assert_non_null(strstr(f.st->diag.err.msg, "t = "));
+  assert_non_null(strstr(f.st->diag.err.msg, "x the element stable limit"));
   unmake(&f);
   /* and at 0.95 of the limit the same run is stable */
   bar(&f, 1, h, nz, L, 0.49, 1, 5 * h / 4000.0);
-  f.st.p.dt_fixed_s = 0.95 * lim;
-  rc = mech_advance(&f.st, 2000 * lim, &si);
-  printf("  0.95 x limit: rc %d after %ld steps\n", rc, f.st.steps);
+  f.st->p.dt_fixed_s = 0.95 * lim;
+  rc = mech_advance(f.st, 2000 * lim, &si);
+  printf("  0.95 x limit: rc %d after %ld steps\n", rc, f.st->dyn.steps);
   assert_int_equal(rc, NS_OK);
   unmake(&f);
 }
@@ -137,31 +137,31 @@ static void test_dynamic_vs_static(void **s) {
       grid_cell_ijk(&f.g, c, &i, &j, &k);
       reg[c] = (i == 1 || i == 2) && (j == 1 || j == 2);
     }
-    assert_int_equal(mech_create(&f.st, &f.g, &p, reg), NS_OK);
+    assert_int_equal(mech_create(&f.st, &f.g, &p, reg, NULL), NS_OK);
     free(reg);
     MechSolveInfo si;
     const ptrdiff_t nmid = grid_node_index(4, 4, 4, 2, 4);
     if (!mode) {
-      int rc = mech_advance(&f.st, 41 * T, &si);
-      if (rc) printf("  %s\n", f.st.errmsg);
+      int rc = mech_advance(f.st, 41 * T, &si);
+      if (rc) printf("  %s\n", f.st->diag.err.msg);
       assert_int_equal(rc, NS_OK);
-      res[0][0] = mech_reaction_z0(&f.st);
-      res[0][1] = f.st.u[nmid];
+      res[0][0] = mech_reaction_z0(f.st);
+      res[0][1] = f.st->fld.u[nmid];
     } else {
-      int rc = mech_advance(&f.st, 41 * T, &si);
-      if (rc) printf("  %s\n", f.st.errmsg);
+      int rc = mech_advance(f.st, 41 * T, &si);
+      if (rc) printf("  %s\n", f.st->diag.err.msg);
       assert_int_equal(rc, NS_OK);
       double R = 0, U = 0;
       int n = 0;
       for (int q = 1; q <= 200; q++, n++) {  /* average over 4 periods */
-        assert_int_equal(mech_advance(&f.st, 41 * T + q * 4 * T / 200, &si), NS_OK);
-        R += mech_reaction_z0(&f.st);
-        U += f.st.u[nmid];
+        assert_int_equal(mech_advance(f.st, 41 * T + q * 4 * T / 200, &si), NS_OK);
+        R += mech_reaction_z0(f.st);
+        U += f.st->fld.u[nmid];
       }
       res[1][0] = R / n, res[1][1] = U / n;
       MechEnergies e;
-      mech_energies(&f.st, &e);
-      printf("  dynamic: %ld steps, KE/E_int %.2e, balance %.2e\n", f.st.steps, e.kinetic / e.internal,
+      mech_energies(f.st, &e);
+      printf("  dynamic: %ld steps, KE/E_int %.2e, balance %.2e\n", f.st->dyn.steps, e.kinetic / e.internal,
              e.balance / e.external);
     }
     unmake(&f);

@@ -230,8 +230,8 @@ static void pm_solve(PmRun *r, const PmCase *c) {
   if (c->hg > 0) p.hourglass_coef = c->hg;
   if (c->max_iter > 0) p.qs_max_iter = c->max_iter;
   p.qs_solver = (MechQsSolver)c->solver;
-  MechState *st = &r->f.st;
-  assert_int_equal(mech_create(st, &r->f.g, &p, NULL), NS_OK);
+  assert_int_equal(mech_create(&r->f.st, &r->f.g, &p, NULL, NULL), NS_OK);
+  MechState *st = r->f.st;
   const Grid *g = &r->f.g;
   for (int k = 0; k <= nz; k++)
     for (int j = 0; j <= ny; j++)
@@ -260,17 +260,17 @@ static void pm_solve(PmRun *r, const PmCase *c) {
       Vr[j] = -65, V[j] = -65 + c->dv_mV * pm_profile(c, g, j);
     }
     double dmax = couple_piezo_eigenstrain(ny, cell, pnx, pny, area, w, V, Vr, PM_KAPPA, vol,
-                                           st->cs, st->eig);
+                                           st->cs, st->fld.eig);
     assert_true(dmax <= fabs(dt) * 1e9 * (1 + 1e-12) && dmax > 0.99 * fabs(dt) * 1e9);
     ns_free(vol);
   } else if (c->smear_h > 0) { /* dt / h over the cut cell's extent, as the coupling does */
     for (int j = 0; j < ny; j++)
       for (int i = r->ilo; i < r->ihi; i++)
-        st->eig[grid_cell_index(nx, ny, i, j, 0)] = dt / c->smear_h * pm_profile(c, g, j);
+        st->fld.eig[grid_cell_index(nx, ny, i, j, 0)] = dt / c->smear_h * pm_profile(c, g, j);
   } else {
     for (int j = 0; j < ny; j++) {
       const double e = dt / PM_T * pm_profile(c, g, j), ej = c->literal ? e : pm_G(e);
-      for (int i = r->ilo; i < r->ihi; i++) st->eig[grid_cell_index(nx, ny, i, j, 0)] = ej;
+      for (int i = r->ilo; i < r->ihi; i++) st->fld.eig[grid_cell_index(nx, ny, i, j, 0)] = ej;
     }
   }
   /* initial residual (u = 0): the scale the solver's relative tolerance refers to here */
@@ -278,8 +278,8 @@ static void pm_solve(PmRun *r, const PmCase *c) {
   double rr = 0;
   for (int cc = 0; cc < 3; cc++)
     for (ptrdiff_t n = 0; n < st->nnode; n++)
-      if (!(st->bc[n] & (1u << cc))) {
-        const double v = st->r[cc * st->ns + n];
+      if (!(st->fld.bc[n] & (1u << cc))) {
+        const double v = st->fld.r[cc * st->ns + n];
         rr += v * v;
         r->nfree++;
       }
@@ -290,12 +290,12 @@ static void pm_solve(PmRun *r, const PmCase *c) {
   r->seconds = pm_now() - t0;
   r->evals = si.iterations;
   r->residual = si.residual;
-  if (r->rc) printf("    (%s)\n", st->errmsg);
+  if (r->rc) printf("    (%s)\n", st->diag.err.msg);
 }
 
 static double pm_u(const PmRun *r, int c, int i, int j, int k) {
   const Grid *g = &r->f.g;
-  return r->f.st.u[c * r->f.st.ns + grid_node_index(g->nx, g->ny, i, j, k)];
+  return r->f.st->fld.u[c * r->f.st->ns + grid_node_index(g->nx, g->ny, i, j, k)];
 }
 
 /* The fine node at x (the comparison planes are coarse nodes, all fine nodes). */
@@ -313,7 +313,7 @@ static double pm_thickness(const PmRun *r, int j, double *jump) {
       J += 0.25 * (pm_u(r, 0, r->ihi, j + b, d) - pm_u(r, 0, r->ilo, j + b, d));
   if (jump) *jump = J;
   if (r->c.h == 0) return J;
-  const MechState *st = &r->f.st;
+  const MechState *st = r->f.st;
   const ptrdiff_t c = grid_cell_index(g->nx, g->ny, r->ilo, j, 0);
   const double E = st->p.mat[0].E_Pa, nu = r->c.nu;
   const double el =
@@ -329,7 +329,7 @@ static double pm_areal(const PmRun *r, int j) {
   const ptrdiff_t c = grid_cell_index(g->nx, g->ny, i, j, 0);
   const double N[3] = {1, 0, 0};
   double a;
-  assert_int_equal(mech_sample_patches(&r->f.st, 1, &c, N, NULL, &a, NULL, NULL), NS_OK);
+  assert_int_equal(mech_sample_patches(r->f.st, 1, &c, N, NULL, &a, NULL, NULL), NS_OK);
   return a;
 }
 
@@ -419,7 +419,7 @@ typedef struct {
 
 static void pm_exact(const PmRun *r, PmExact *x) {
   const Grid *g = &r->f.g;
-  const MechState *st = &r->f.st;
+  const MechState *st = r->f.st;
   const double E = st->p.mat[0].E_Pa, nu = r->c.nu;
   const double M = E * (1 - nu) / ((1 + nu) * (1 - 2 * nu));
   const double Ee = r->c.bc == PM_STRESS ? E : M;
@@ -428,7 +428,7 @@ static void pm_exact(const PmRun *r, PmExact *x) {
     s = 0.5 * (lo + hi);
     double sum = 0;
     for (int i = 0; i < g->nx; i++)
-      sum += g->hx[i] * pm_dF(s / Ee + st->eig[grid_cell_index(g->nx, g->ny, i, 0, 0)]);
+      sum += g->hx[i] * pm_dF(s / Ee + st->fld.eig[grid_cell_index(g->nx, g->ny, i, 0, 0)]);
     if (sum > 0) hi = s;
     else lo = s;
   }
@@ -436,7 +436,7 @@ static void pm_exact(const PmRun *r, PmExact *x) {
   x->Ee = Ee;
   x->dt_layer = 0;
   for (int i = r->ilo; i < r->ihi; i++)
-    x->dt_layer += g->hx[i] * pm_dF(s / Ee + st->eig[grid_cell_index(g->nx, g->ny, i, 0, 0)]);
+    x->dt_layer += g->hx[i] * pm_dF(s / Ee + st->fld.eig[grid_cell_index(g->nx, g->ny, i, 0, 0)]);
   if (r->c.h > 0) x->dt_layer -= (g->hx[r->ilo] - PM_T) * s / Ee; /* as pm_thickness */
   x->u_left = PM_XL * pm_dF(s / Ee);
   const double lat = r->c.bc == PM_STRESS ? pm_dF(-nu * s / E) : 0.0;
@@ -461,7 +461,7 @@ static void pm_closed(const PmRun *r, PmClosed *o, PmExact *xo) {
   pm_exact(r, &x);
   if (xo) *xo = x;
   const Grid *g = &r->f.g;
-  const MechState *st = &r->f.st;
+  const MechState *st = r->f.st;
   const double dt = fabs(pm_dt(&r->c)), A = g->yn[g->ny] * g->zn[g->nz];
   const double tol = st->p.qs_tol_force, R = fabs(x.sigma) * A;
   const double ds = sqrt((double)r->nfree) * tol * fmax(r->r0, R) / A;

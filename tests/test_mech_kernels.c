@@ -53,7 +53,7 @@ static void make(Fix *f, int nx, int ny, int nz, double q, MechFormulation form,
     reg = calloc((size_t)f->g.ncell, 1);
     for (ptrdiff_t c = 0; c < f->g.ncell; c++) reg[c] = (uint8_t)((c * 7) % 3);
   }
-  assert_int_equal(mech_create(&f->st, &f->g, &p, reg), NS_OK);
+  assert_int_equal(mech_create(&f->st, &f->g, &p, reg, NULL), NS_OK);
   free(reg);
 }
 
@@ -65,7 +65,7 @@ static void wild_field(MechState *st, double amp, unsigned seed) {
     for (int c = 0; c < 3; c++) {
       seed = seed * 1103515245u + 12345u;
       double rnd = ((seed >> 8) & 0xffff) / 65535.0 - 0.5;
-      st->u[c * st->ns + n] = amp * (0.3 * X[(c + 1) % 3] + 0.01e-6 * rnd + 0.1 * X[c] * X[2] / 3e-6);
+      st->fld.u[c * st->ns + n] = amp * (0.3 * X[(c + 1) % 3] + 0.01e-6 * rnd + 0.1 * X[c] * X[2] / 3e-6);
     }
   }
 }
@@ -73,24 +73,24 @@ static void wild_field(MechState *st, double amp, unsigned seed) {
 static void compare_kernels(MechFormulation form) {
   Fix f;
   make(&f, 13, 5, 6, 1.3, form, 1);
-  MechState *st = &f.st;
+  MechState *st = f.st;
   /* a committed plastic-ish state: one relaxation-free step, committed */
   wild_field(st, 0.8, 7u);
   mech_evaluate(st, 1);
   wild_field(st, 1.0, 11u);
-  for (ptrdiff_t i = 0; i < 6 * st->cs; i++) st->eig[i] = 1e-3 * sin(0.37 * i);
-  st->eig_used = 1;
+  for (ptrdiff_t i = 0; i < 6 * st->cs; i++) st->fld.eig[i] = 1e-3 * sin(0.37 * i);
+  st->fld.eig_used = 1;
   const ptrdiff_t n3 = 3 * st->ns, c6 = 6 * st->cs;
   double *r1 = ns_alloc_double(n3), *s1 = ns_alloc_double(c6), *e1 = ns_alloc_double(st->cs);
   MechHexArgs a;
   memset(&a, 0, sizeof a);
   a.nx = f.g.nx, a.ny = f.g.ny, a.nz = f.g.nz, a.hx = f.g.hx, a.hy = f.g.hy, a.hz = f.g.hz;
-  a.ns = st->ns, a.cs = st->cs, a.u = st->u, a.u_n = st->u_n, a.sig_n = st->sig_n, a.ep_n = st->ep_n;
-  a.eig = st->eig, a.eig_n = st->eig_n, a.be_n = st->be_n, a.q_n = st->q_n, a.region = st->region;
-  a.mat = st->matk, a.hg_kappa = 0.07, a.formulation = form, a.layer_sums = st->layer_sums;
+  a.ns = st->ns, a.cs = st->cs, a.u = st->fld.u, a.u_n = st->fld.u_n, a.sig_n = st->fld.sig_n, a.ep_n = st->fld.ep_n;
+  a.eig = st->fld.eig, a.eig_n = st->fld.eig_n, a.be_n = st->fld.be_n, a.q_n = st->fld.q_n, a.region = st->fld.region;
+  a.mat = st->matk, a.hg_kappa = 0.07, a.formulation = form, a.layer_sums = st->fld.layer_sums;
   a.flags = MECH_K_STATE | MECH_K_ENERGY | MECH_K_DT;
   a.dt = 1e-11, a.bv_lin = 0.06, a.bv_quad = 1.2;
-  a.r = r1, a.sig = s1, a.ep = e1, a.be = st->be, a.q = st->q;
+  a.r = r1, a.sig = s1, a.ep = e1, a.be = st->fld.be, a.q = st->fld.q;
   MechHexSums h1, h2;
   assert_int_equal(mech_hex8_forces_ref(&a, &h1), NS_OK);
   double *r2 = ns_alloc_double(n3), *s2 = ns_alloc_double(c6), *e2 = ns_alloc_double(st->cs);
@@ -137,7 +137,7 @@ static void test_patch(void **state) {
   for (int form = 0; form < 2; form++) {
     Fix f;
     make(&f, 5, 4, 6, 1.6, (MechFormulation)form, 0);
-    MechState *st = &f.st;
+    MechState *st = f.st;
     const double A[9] = {1.3, 0.2, -0.1, 0.05, 0.9, 0.15, -0.2, 0.1, 1.4};  /* large, arbitrary */
     tm_set_affine(st, A);
     mech_evaluate(st, 1);
@@ -152,7 +152,7 @@ static void test_patch(void **state) {
       for (int j = 1; j < f.g.ny; j++)
         for (int i = 1; i < f.g.nx; i++)
           for (int c = 0; c < 3; c++)
-            fint = fmax(fint, fabs(st->r[c * st->ns + grid_node_index(f.g.nx, f.g.ny, i, j, k)]));
+            fint = fmax(fint, fabs(st->fld.r[c * st->ns + grid_node_index(f.g.nx, f.g.ny, i, j, k)]));
     MechEnergies e;
     mech_energies(st, &e);
     printf("  patch (%s): stress spread %.2e rel, interior force %.2e rel, E_hg %.1e J\n",
@@ -169,15 +169,15 @@ static void test_rigid(void **state) {
   for (int form = 0; form < 2; form++) {
     Fix f;
     make(&f, 4, 3, 5, 1.2, (MechFormulation)form, 0);
-    MechState *st = &f.st;
+    MechState *st = f.st;
     double T[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
     for (ptrdiff_t n = 0; n < st->nnode; n++)  /* rigid translation */
-      for (int c = 0; c < 3; c++) st->u[c * st->ns + n] = (c + 1) * 0.7e-6;
+      for (int c = 0; c < 3; c++) st->fld.u[c * st->ns + n] = (c + 1) * 0.7e-6;
     mech_evaluate(st, 1);
     tm_set_affine(st, T);
     mech_evaluate(st, 1);
     double smax = 0;
-    for (ptrdiff_t i = 0; i < 6 * st->cs; i++) smax = fmax(smax, fabs(st->sig_n[i]));
+    for (ptrdiff_t i = 0; i < 6 * st->cs; i++) smax = fmax(smax, fabs(st->fld.sig_n[i]));
     assert_true(smax < 1e-6);  /* Pa (E = 1 GPa) */
     double R[9];
     for (int s = 1; s <= 90; s++) {  /* 90 degrees in 1-degree increments */
@@ -185,13 +185,13 @@ static void test_rigid(void **state) {
       tm_set_affine(st, R);
       mech_evaluate(st, 1);
     }
-    for (ptrdiff_t i = 0; i < 6 * st->cs; i++) smax = fmax(smax, fabs(st->sig_n[i]));
+    for (ptrdiff_t i = 0; i < 6 * st->cs; i++) smax = fmax(smax, fabs(st->fld.sig_n[i]));
     printf("  rigid 90 deg rotation (%s): max |stress| %.2e Pa\n", form ? "log" : "jaumann", smax);
     assert_true(smax < 1e-3);  /* 1e-12 E: round-off of 90 increments */
     /* prestressed body rotated rigidly: the stress must rotate with it */
     Fix f2;
     make(&f2, 3, 3, 3, 1.0, (MechFormulation)form, 0);
-    st = &f2.st;
+    st = f2.st;
     const double S[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1.1};
     tm_set_affine(st, S);
     mech_evaluate(st, 1);
@@ -223,14 +223,14 @@ static void test_gershgorin(void **state) {
   MechParams p;
   mech_params_default(&p);
   p.mat[0].nu = 0.499;
-  assert_int_equal(mech_create(&f.st, &f.g, &p, NULL), NS_OK);
-  MechState *st = &f.st;
+  assert_int_equal(mech_create(&f.st, &f.g, &p, NULL, NULL), NS_OK);
+  MechState *st = f.st;
   MechHexArgs a;
   memset(&a, 0, sizeof a);
   a.nx = 4, a.ny = 2, a.nz = 3, a.hx = f.g.hx, a.hy = f.g.hy, a.hz = f.g.hz, a.ns = st->ns, a.cs = st->cs;
-  a.u = st->u, a.u_n = st->u_n, a.sig_n = st->sig_n, a.ep_n = st->ep_n, a.mat = st->matk;
-  a.hg_kappa = 0.05, a.layer_sums = st->layer_sums, a.r = st->r, a.be_n = st->be_n;
-  mech_hex8_gershgorin(&a, st->diag);
+  a.u = st->fld.u, a.u_n = st->fld.u_n, a.sig_n = st->fld.sig_n, a.ep_n = st->fld.ep_n, a.mat = st->matk;
+  a.hg_kappa = 0.05, a.layer_sums = st->fld.layer_sums, a.r = st->fld.r, a.be_n = st->fld.be_n;
+  mech_hex8_gershgorin(&a, st->fld.diag);
   const ptrdiff_t nn = st->nnode, ns = st->ns;
   double *v = ns_alloc_double(3 * ns), lam = 0;
   for (ptrdiff_t i = 0; i < 3 * ns; i++) v[i] = (i % ns < nn) ? sin(1.7 * i) : 0;
@@ -240,12 +240,12 @@ static void test_gershgorin(void **state) {
     for (ptrdiff_t i = 0; i < 3 * ns; i++) nv += v[i] * v[i];
     nv = sqrt(nv);
     for (int c = 0; c < 3; c++)
-      for (ptrdiff_t n = 0; n < nn; n++) st->u[c * ns + n] = eps * v[c * ns + n] / nv;
+      for (ptrdiff_t n = 0; n < nn; n++) st->fld.u[c * ns + n] = eps * v[c * ns + n] / nv;
     mech_hex8_forces(&a, NULL);  /* r = -K u (linear at this amplitude) */
     double num = 0, den = 0;
     for (int c = 0; c < 3; c++)
       for (ptrdiff_t n = 0; n < nn; n++) {
-        double w = -st->r[c * ns + n] / eps / (0.25 * st->diag[n]);  /* M^-1 K v */
+        double w = -st->fld.r[c * ns + n] / eps / (0.25 * st->fld.diag[n]);  /* M^-1 K v */
         num += w * v[c * ns + n] / nv;
         v[c * ns + n] = w;
       }

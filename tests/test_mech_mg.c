@@ -37,23 +37,23 @@ static Run run_nu(int nx, int nz, MechQsSolver solver, int stretch, double tol, 
   if (stretch) p.load.stretch = 1, p.load.end_displacement_m = 0.05 * nz * h;
   else p.load.pressure_Pa = 192e3;
   Grid g;
-  MechState st;
+  MechState *st;
   assert_int_equal(grid_create_uniform(&g, nx, nx * h, nx, nx * h, nz, nz * h), NS_OK);
-  assert_int_equal(mech_create(&st, &g, &p, NULL), NS_OK);
-  if (from_rest) st.released = 1;
+  assert_int_equal(mech_create(&st, &g, &p, NULL, NULL), NS_OK);
+  if (from_rest) st->load.released = 1;
   MechSolveInfo si;
   Run r = {0};
   struct timespec t0, t1;
   clock_gettime(CLOCK_MONOTONIC, &t0);
-  r.rc = mech_advance(&st, 1e-3, &si);
+  r.rc = mech_advance(st, 1e-3, &si);
   clock_gettime(CLOCK_MONOTONIC, &t1);
   r.seconds = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
-  for (ptrdiff_t i = 0; i < 3 * st.ns; i++) r.umax = fmax(r.umax, fabs(st.u[i]));
-  r.top = mech_top_displacement(&st);
-  r.reaction = mech_reaction_z0(&st);
+  for (ptrdiff_t i = 0; i < 3 * st->ns; i++) r.umax = fmax(r.umax, fabs(st->fld.u[i]));
+  r.top = mech_top_displacement(st);
+  r.reaction = mech_reaction_z0(st);
   r.sweeps = si.iterations;
   r.vcycles = si.vcycles;
-  mech_destroy(&st);
+  mech_destroy(st);
   grid_destroy(&g);
   return r;
 }
@@ -88,41 +88,41 @@ static double tangent_error(double prestress) {
   MechParams p;
   mech_params_default(&p);
   Grid g;
-  MechState st;
+  MechState *st;
   assert_int_equal(grid_create_uniform(&g, 3, 0.75e-6, 4, 1e-6, 5, 1.5e-6), NS_OK);
-  assert_int_equal(mech_create(&st, &g, &p, NULL), NS_OK);
+  assert_int_equal(mech_create(&st, &g, &p, NULL, NULL), NS_OK);
   if (prestress != 0)
-    for (ptrdiff_t i = 0; i < 3 * st.ns; i++) st.u_n[i] = st.u[i] = 2e-9 * sin(0.7 * (double)i);
-  for (ptrdiff_t c = 0; c < st.ncell; c++) st.sig_n[c] = prestress;
+    for (ptrdiff_t i = 0; i < 3 * st->ns; i++) st->fld.u_n[i] = st->fld.u[i] = 2e-9 * sin(0.7 * (double)i);
+  for (ptrdiff_t c = 0; c < st->ncell; c++) st->fld.sig_n[c] = prestress;
   const int n1[3] = {g.nx + 1, g.ny + 1, g.nz + 1};
-  double *K = malloc(sizeof(double) * MECH_STENCIL * st.nnode);
-  double *x = calloc(3 * st.ns, sizeof(double)), *y = calloc(3 * st.ns, sizeof(double));
-  double *r0 = calloc(3 * st.ns, sizeof(double));
+  double *K = malloc(sizeof(double) * MECH_STENCIL * st->nnode);
+  double *x = calloc(3 * st->ns, sizeof(double)), *y = calloc(3 * st->ns, sizeof(double));
+  double *r0 = calloc(3 * st->ns, sizeof(double));
   assert_non_null(K), assert_non_null(x), assert_non_null(y), assert_non_null(r0);
   MechHexArgs a = {0};
   a.nx = g.nx, a.ny = g.ny, a.nz = g.nz, a.hx = g.hx, a.hy = g.hy, a.hz = g.hz;
-  a.ns = st.ns, a.cs = st.cs, a.u = st.u, a.u_n = st.u_n, a.sig_n = st.sig_n, a.ep_n = st.ep_n;
-  a.be_n = st.be_n, a.q_n = st.q_n, a.rho_cell = st.rho_cell, a.mat = st.matk;
-  a.hg_kappa = p.hourglass_coef, a.formulation = p.formulation, a.r = st.r, a.sig = st.sig;
-  a.ep = st.ep, a.be = st.be, a.q = st.q, a.layer_sums = st.layer_sums;
+  a.ns = st->ns, a.cs = st->cs, a.u = st->fld.u, a.u_n = st->fld.u_n, a.sig_n = st->fld.sig_n, a.ep_n = st->fld.ep_n;
+  a.be_n = st->fld.be_n, a.q_n = st->fld.q_n, a.rho_cell = st->fld.rho_cell, a.mat = st->matk;
+  a.hg_kappa = p.hourglass_coef, a.formulation = p.formulation, a.r = st->fld.r, a.sig = st->fld.sig;
+  a.ep = st->fld.ep, a.be = st->fld.be, a.q = st->fld.q, a.layer_sums = st->fld.layer_sums;
   assert_int_equal(mech_hex8_stencil(&a, K), NS_OK);
   MechHexSums hs;
   assert_int_equal(mech_hex8_forces(&a, &hs), NS_OK);
-  memcpy(r0, st.r, sizeof(double) * 3 * st.ns);
+  memcpy(r0, st->fld.r, sizeof(double) * 3 * st->ns);
   for (int c = 0; c < 3; c++)
-    for (ptrdiff_t n = 0; n < st.nnode; n++) x[c * st.ns + n] = 1e-13 * cos(1.3 * (double)(c * st.ns + n));
-  for (ptrdiff_t i = 0; i < 3 * st.ns; i++) st.u[i] += x[i];
+    for (ptrdiff_t n = 0; n < st->nnode; n++) x[c * st->ns + n] = 1e-13 * cos(1.3 * (double)(c * st->ns + n));
+  for (ptrdiff_t i = 0; i < 3 * st->ns; i++) st->fld.u[i] += x[i];
   assert_int_equal(mech_hex8_forces(&a, &hs), NS_OK);
-  mech_mg_stencil_apply(n1, st.ns, K, x, y);
+  mech_mg_stencil_apply(n1, st->ns, K, x, y);
   double e = 0, nr = 0;
   for (int c = 0; c < 3; c++)
-    for (ptrdiff_t n = 0; n < st.nnode; n++) {
-      const ptrdiff_t i = c * st.ns + n;
-      const double fd = -(st.r[i] - r0[i]);
+    for (ptrdiff_t n = 0; n < st->nnode; n++) {
+      const ptrdiff_t i = c * st->ns + n;
+      const double fd = -(st->fld.r[i] - r0[i]);
       e += (fd - y[i]) * (fd - y[i]), nr += fd * fd;
     }
   free(K), free(x), free(y), free(r0);
-  mech_destroy(&st);
+  mech_destroy(st);
   grid_destroy(&g);
   return sqrt(e / nr);
 }

@@ -18,28 +18,28 @@ static void test_eigenstrain_and_sleep(void **s) {
   p.load.on_s = 0;
   Fix f;
   assert_int_equal(grid_create_uniform(&f.g, 3, 1e-6, 3, 1e-6, 6, 2e-6), NS_OK);
-  assert_int_equal(mech_create(&f.st, &f.g, &p, NULL), NS_OK);
-  MechState *st = &f.st;
+  assert_int_equal(mech_create(&f.st, &f.g, &p, NULL, NULL), NS_OK);
+  MechState *st = f.st;
   MechSolveInfo si;
   assert_int_equal(mech_advance(st, 1e-3, &si), NS_OK);
   assert_true(si.asleep);  /* no load, no eigenstrain: nothing to do */
   const double es = -2e-3;
-  for (ptrdiff_t c = 0; c < st->ncell; c++) st->eig[2 * st->cs + c] = es;
+  for (ptrdiff_t c = 0; c < st->ncell; c++) st->fld.eig[2 * st->cs + c] = es;
   int rc = mech_advance(st, 2e-3, &si);
-  if (rc) printf("  %s\n", st->errmsg);
+  if (rc) printf("  %s\n", st->diag.err.msg);
   assert_int_equal(rc, NS_OK);
   assert_false(si.asleep);
   double ezz = mech_top_displacement(st) / 2e-6, smax = 0;
-  for (ptrdiff_t i = 0; i < 6 * st->cs; i++) smax = fmax(smax, fabs(st->sig_n[i]));
+  for (ptrdiff_t i = 0; i < 6 * st->cs; i++) smax = fmax(smax, fabs(st->fld.sig_n[i]));
   printf("  eigenstrain %.1e: ezz %.6e, max |stress| %.2e Pa, %ld sweeps\n", es, ezz, smax, si.iterations);
   assert_true(fabs(log1p(ezz) / es - 1) < 1e-4);  /* eigenstrain acts as a rate (log) strain */
   assert_true(smax < 1e-3 * 1e9 * fabs(es));
   assert_int_equal(mech_advance(st, 3e-3, &si), NS_OK);
   assert_true(si.asleep && si.iterations == 0);
-  for (ptrdiff_t c = 0; c < st->ncell; c++) st->eig[2 * st->cs + c] = es + 1e-9;  /* below eig_tol */
+  for (ptrdiff_t c = 0; c < st->ncell; c++) st->fld.eig[2 * st->cs + c] = es + 1e-9;  /* below eig_tol */
   assert_int_equal(mech_advance(st, 4e-3, &si), NS_OK);
   assert_true(si.asleep);
-  assert_true(st->hist.n >= 1 && isfinite(st->hist.e_internal_J[st->hist.n - 1]));
+  assert_true(st->rec.hist.n >= 1 && isfinite(st->rec.hist.e_internal_J[st->rec.hist.n - 1]));
   unmake(&f);
 }
 
@@ -67,8 +67,8 @@ static void test_piezo_commit_reuses_confirm(void **s) {
     p.qs_tol_force = 1e-4;
     p.qs_cg_no_reuse = v == 1;
     assert_int_equal(grid_create_uniform(&f[v].g, 4, 1e-6, 4, 1e-6, 8, 4e-6), NS_OK);
-    assert_int_equal(mech_create(&f[v].st, &f[v].g, &p, NULL), NS_OK);
-    MechState *st = &f[v].st;
+    assert_int_equal(mech_create(&f[v].st, &f[v].g, &p, NULL, NULL), NS_OK);
+    MechState *st = f[v].st;
     MechSolveInfo si;
     assert_int_equal(mech_advance(st, 1e-4, &si), NS_OK);  /* the stretch */
     for (int step = 1; step <= 12; step++) {
@@ -76,27 +76,27 @@ static void test_piezo_commit_reuses_confirm(void **s) {
       for (int k = 0; k < f[v].g.nz; k++)
         for (int j = 0; j < 4; j++) {
           const ptrdiff_t c = grid_cell_index(4, 4, 1, j, k);
-          st->eig[c] = a, st->eig[2 * st->cs + c] = -0.5 * a;
+          st->fld.eig[c] = a, st->fld.eig[2 * st->cs + c] = -0.5 * a;
         }
-      if (v == 2) st->pz_fok = 0;  /* no chain: evaluate the committed state every time */
-      const long e0 = st->evaluations;
+      if (v == 2) st->cg.pz_fok = 0;  /* no chain: evaluate the committed state every time */
+      const long e0 = st->diag.evaluations;
       int rc = mech_advance(st, 1e-4 * (step + 1), &si);
-      if (rc) printf("  %s\n", st->errmsg);
+      if (rc) printf("  %s\n", st->diag.err.msg);
       assert_int_equal(rc, NS_OK);
       assert_false(si.asleep);
       assert_int_equal(si.increments, 1);
-      res[v] += st->evaluations - e0;
+      res[v] += st->diag.evaluations - e0;
     }
   }
-  const MechState *A = &f[0].st, *B = &f[1].st, *C = &f[2].st;
+  const MechState *A = f[0].st, *B = f[1].st, *C = f[2].st;
   printf("  12 piezo re-solves: %ld evaluations reusing the confirmation, %ld re-evaluating, "
          "%ld evaluating the committed state\n", res[0], res[1], res[2]);
-  assert_memory_equal(A->u_n, C->u_n, 3 * A->ns * sizeof(double));
+  assert_memory_equal(A->fld.u_n, C->fld.u_n, 3 * A->ns * sizeof(double));
   assert_true(res[0] <= res[2] - 6);
-  assert_memory_equal(A->u_n, B->u_n, 3 * A->ns * sizeof(double));
-  assert_memory_equal(A->sig_n, B->sig_n, 6 * A->cs * sizeof(double));
-  assert_memory_equal(A->ep_n, B->ep_n, A->cs * sizeof(double));
-  assert_true(A->en.internal == B->en.internal && A->en.elastic == B->en.elastic);
+  assert_memory_equal(A->fld.u_n, B->fld.u_n, 3 * A->ns * sizeof(double));
+  assert_memory_equal(A->fld.sig_n, B->fld.sig_n, 6 * A->cs * sizeof(double));
+  assert_memory_equal(A->fld.ep_n, B->fld.ep_n, A->cs * sizeof(double));
+  assert_true(A->rec.en.internal == B->rec.en.internal && A->rec.en.elastic == B->rec.en.elastic);
   assert_true(res[0] <= res[1] - 4);
   unmake(&f[0]), unmake(&f[1]), unmake(&f[2]);
 }
@@ -107,24 +107,24 @@ static void test_patch_sampling(void **s) {
   mech_params_default(&p);
   Fix f;
   assert_int_equal(grid_create_uniform(&f.g, 2, 1e-6, 2, 1e-6, 2, 1e-6), NS_OK);
-  assert_int_equal(mech_create(&f.st, &f.g, &p, NULL), NS_OK);
+  assert_int_equal(mech_create(&f.st, &f.g, &p, NULL, NULL), NS_OK);
   const double A[9] = {1.3, 0, 0, 0, 0.8, 0, 0, 0, 1.2};
-  tm_set_affine(&f.st, A);
-  mech_evaluate(&f.st, 1);
+  tm_set_affine(f.st, A);
+  mech_evaluate(f.st, 1);
   const ptrdiff_t cell[3] = {0, 3, 7};
   const double nrm[9] = {-1, 0, 0, 0, 2, 0, 0.6, 0.8, 0};  /* x, y (unnormalised), oblique */
   double e[9], ar[3], ax[3], ep[3];
-  assert_int_equal(mech_sample_patches(&f.st, 3, cell, nrm, e, ar, ax, ep), NS_OK);
+  assert_int_equal(mech_sample_patches(f.st, 3, cell, nrm, e, ar, ax, ep), NS_OK);
   assert_true(fabs(e[0] - log(1.3)) < 1e-12 && fabs(e[1] - log(1.2)) < 1e-12 && fabs(e[2] - log(0.8)) < 1e-12);
   assert_true(fabs(ar[0] - (0.8 * 1.2 - 1)) < 1e-12 && fabs(ar[1] - (1.3 * 1.2 - 1)) < 1e-12);
   /* oblique N = (0.6, 0.8, 0): J |F^-T N| */
   double J = 1.3 * 0.8 * 1.2, a3 = J * sqrt(pow(0.6 / 1.3, 2) + pow(0.8 / 0.8, 2));
   assert_true(fabs(ar[2] - (a3 - 1)) < 1e-12);
   assert_true(fabs(ax[0] - 0.2) < 1e-12 && ep[0] > 0.0);
-  double *epc = malloc(sizeof(double) * (size_t)f.st.ncell), *vm = malloc(sizeof(double) * (size_t)f.st.ncell);
-  mech_cell_outputs(&f.st, epc, vm);
+  double *epc = malloc(sizeof(double) * (size_t)f.st->ncell), *vm = malloc(sizeof(double) * (size_t)f.st->ncell);
+  mech_cell_outputs(f.st, epc, vm);
   double sv[6];
-  for (int q = 0; q < 6; q++) sv[q] = f.st.sig_n[q * f.st.cs];
+  for (int q = 0; q < 6; q++) sv[q] = f.st->fld.sig_n[q * f.st->cs];
   assert_true(fabs(vm[0] - mech_von_mises(sv)) < 1e-6 && vm[0] > 0.2e9);  /* beyond yield */
   assert_true(epc[0] > 0);
   printf("  patches: eps_log %.4f %.4f %.4f, areal %.4f %.4f %.4f, axial %.3f; vm %.3f GPa, ep %.4f\n",
@@ -144,17 +144,17 @@ static void test_mass_scaling_report(void **s) {
   mech_params_default(&p);
   p.mode = MECH_DYNAMIC;
   p.mass_scale_dt_s = 2e-11;
-  assert_int_equal(mech_create(&f.st, &f.g, &p, NULL), NS_OK);
+  assert_int_equal(mech_create(&f.st, &f.g, &p, NULL, NULL), NS_OK);
   MechStepReport r;
-  mech_stable_step_report(&f.st, 1e-9, 50, &r);
+  mech_stable_step_report(f.st, 1e-9, 50, &r);
   mech_report_print(stdout, &r, MECH_DYNAMIC);
   assert_true(r.dt_element_s < 1e-12);                 /* the 3 nm cell */
   assert_true(r.dt_massscaled_s >= 0.99 * 2e-11 * r.dt_bulkvisc_factor);
   assert_true(r.added_mass_fraction > 0);
   MechSolveInfo si;
-  f.st.p.load.stretch = 0;
-  assert_int_equal(mech_advance(&f.st, 1e-9, &si), NS_OK);  /* runs at the scaled step */
-  assert_true(f.st.dt_s > 0.5 * 2e-11);
+  f.st->p.load.stretch = 0;
+  assert_int_equal(mech_advance(f.st, 1e-9, &si), NS_OK);  /* runs at the scaled step */
+  assert_true(f.st->dyn.dt_s > 0.5 * 2e-11);
   unmake(&f);
 }
 

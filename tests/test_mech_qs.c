@@ -32,7 +32,7 @@ static double uniaxial_closed(const MechMatK *m, double E, double e, double *ep)
 static void make_block(Fix *f, int nx, int ny, int nz, double Lx, double Ly, double Lz,
                        const MechParams *p, const uint8_t *reg) {
   assert_int_equal(grid_create_uniform(&f->g, nx, Lx, ny, Ly, nz, Lz), NS_OK);
-  assert_int_equal(mech_create(&f->st, &f->g, p, reg), NS_OK);
+  assert_int_equal(mech_create(&f->st, &f->g, p, reg, NULL), NS_OK);
 }
 
 /* Width of the block along axis a (0 = x, 1 = y) at mid-height, from node positions. */
@@ -42,7 +42,7 @@ static double width(const MechState *st, int a) {
   ptrdiff_t n0 = grid_node_index(g->nx, g->ny, 0, 0, k);
   ptrdiff_t n1 = a == 0 ? grid_node_index(g->nx, g->ny, g->nx, 0, k) : grid_node_index(g->nx, g->ny, 0, g->ny, k);
   double X1 = a == 0 ? g->xn[g->nx] : g->yn[g->ny];
-  return X1 + st->u[a * st->ns + n1] - st->u[a * st->ns + n0];
+  return X1 + st->fld.u[a * st->ns + n1] - st->fld.u[a * st->ns + n0];
 }
 
 static void uniaxial(MechFormulation form) {
@@ -56,7 +56,7 @@ static void uniaxial(MechFormulation form) {
   p.qs_max_increment = 1.0 / 60;
   Fix f;
   make_block(&f, 3, 3, 6, 2e-6, 2e-6, L, &p, NULL);
-  MechState *st = &f.st;
+  MechState *st = f.st;
   const MechMatK *m = &st->matk[0];
   const double E = p.mat[0].E_Pa, nu = p.mat[0].nu;
   double worst = 0, worst_lat = 0, ep_max = 0, e_max = 0;
@@ -80,7 +80,7 @@ static void uniaxial(MechFormulation form) {
       ep_max = ep, e_max = e;
       printf("  %s 60%%: log strain %.4f, stress %.4f GPa (closed %.4f), ep %.4f (closed %.4f)\n",
              form == MECH_FORM_LOG ? "log    " : "jaumann", e, s_model / 1e9, s_closed / 1e9,
-             st->ep_n[0], ep);
+             st->fld.ep_n[0], ep);
     }
   }
   printf("  loading: worst stress error %.3f %%, lateral strain error %.3f %%, %ld sweeps\n",
@@ -89,7 +89,7 @@ static void uniaxial(MechFormulation form) {
   assert_true(worst_lat < 0.01);
   MechSolveInfo si;  /* release the end and unload in increments */
   assert_int_equal(mech_advance(st, 3.0, &si), NS_OK);
-  double ep_after = st->ep_n[st->ncell / 2], e_after = log(1.0 + mech_top_displacement(st) / L);
+  double ep_after = st->fld.ep_n[st->ncell / 2], e_after = log(1.0 + mech_top_displacement(st) / L);
   printf("  unloaded: ep %.5f (closed %.5f), residual log strain %.5f, %ld sweeps, %d incr.\n",
          ep_after, ep_max, e_after, si.iterations, si.increments);
   assert_true(fabs(ep_after / ep_max - 1) < 0.01);
@@ -122,7 +122,7 @@ static void pressure_case(double pk, double nu, int nx, int nz, long *iters_out)
   Fix f;
   const double Lx = 2e-6, Lz = 4e-6;
   make_block(&f, nx, nx, nz, Lx, Lx, Lz, &p, NULL);
-  MechState *st = &f.st;
+  MechState *st = f.st;
   MechSolveInfo si;
   assert_int_equal(mech_advance(st, 1e-3, &si), NS_OK);
   const double E = p.mat[0].E_Pa;
@@ -157,9 +157,9 @@ static void test_iteration_growth(void **s) {
     Fix f;
     make_block(&f, nz[q] / 4, nz[q] / 4, nz[q], 1e-6, 1e-6, 4e-6, &p, NULL);
     MechSolveInfo si;
-    assert_int_equal(mech_advance(&f.st, 1e-3, &si), NS_OK);
+    assert_int_equal(mech_advance(f.st, 1e-3, &si), NS_OK);
     MechStepReport rep;
-    mech_stable_step_report(&f.st, 0.14, 1.0, &rep);
+    mech_stable_step_report(f.st, 0.14, 1.0, &rep);
     it[q] = si.iterations;
     printf("  grid %dx%dx%d: %ld sweeps per solve; DESIGN 2 estimate %.0f (ratio %.2f)\n",
            nz[q] / 4, nz[q] / 4, nz[q], it[q], rep.qs_est_iterations, it[q] / rep.qs_est_iterations);
@@ -194,16 +194,16 @@ static void test_hard_stretch_nu499(void **s) {
   Fix f;
   assert_int_equal(grid_create_uniform(&f.g, 6, 2e-6, 6, 2e-6, 8, L), NS_OK);
   uint8_t *reg = cylinder(&f.g, 0.6e-6, 1);
-  assert_int_equal(mech_create(&f.st, &f.g, &p, reg), NS_OK);
+  assert_int_equal(mech_create(&f.st, &f.g, &p, reg, NULL), NS_OK);
   free(reg);
   MechSolveInfo si;
-  int rc = mech_advance(&f.st, 1.0, &si);
-  if (rc) printf("  %s\n", f.st.errmsg);
+  int rc = mech_advance(f.st, 1.0, &si);
+  if (rc) printf("  %s\n", f.st->diag.err.msg);
   assert_int_equal(rc, NS_OK);
   double epmax = 0;
-  for (ptrdiff_t c = 0; c < f.st.ncell; c++) epmax = fmax(epmax, f.st.ep_n[c]);
+  for (ptrdiff_t c = 0; c < f.st->ncell; c++) epmax = fmax(epmax, f.st->fld.ep_n[c]);
   MechEnergies e;
-  mech_energies(&f.st, &e);
+  mech_energies(f.st, &e);
   printf("  nu=0.499, 60%% stretch, soft ICM: %d increments, %ld sweeps (max %ld), residual %.1e, "
          "max ep %.3f, E_hg/E_int %.2e, balance %.1e\n", si.increments, si.iterations,
          si.max_iter_increment, si.residual, epmax, e.hourglass / e.internal, e.balance / e.external);
@@ -233,15 +233,15 @@ static void test_hard_thin_layer(void **s) {
     p.qs_max_increment = 0.1;
     Fix f;
     assert_int_equal(grid_create(&f.g, nx - 1, x, 4, y, nz - 1, z), NS_OK);
-    assert_int_equal(mech_create(&f.st, &f.g, &p, NULL), NS_OK);
+    assert_int_equal(mech_create(&f.st, &f.g, &p, NULL, NULL), NS_OK);
     MechStepReport rep;
-    mech_stable_step_report(&f.st, 0.14, 100.0, &rep);
+    mech_stable_step_report(f.st, 0.14, 100.0, &rep);
     MechSolveInfo si;
-    int rc = mech_advance(&f.st, 1e-3, &si);
-    if (rc) printf("  %s\n", f.st.errmsg);
+    int rc = mech_advance(f.st, 1e-3, &si);
+    if (rc) printf("  %s\n", f.st->diag.err.msg);
     assert_int_equal(rc, NS_OK);
     const double E = 1e9, nu = 0.49, Lx = x[nx - 1], Lz = z[nz - 1];
-    double exx = width(&f.st, 0) / Lx - 1, ezz = mech_top_displacement(&f.st) / Lz;
+    double exx = width(f.st, 0) / Lx - 1, ezz = mech_top_displacement(f.st) / Lz;
     double ex, ez;
     if (load == 0) ex = -(1 - nu) * 192e3 / E, ez = 2 * nu * 192e3 / E;
     else ez = 0.05, ex = exp(-nu * log(1.05)) - 1;  /* hypoelastic: lateral log strain -nu e */
@@ -267,11 +267,11 @@ static void test_plastic_step_cost(void **s) {
   p.load.on_s = 1e-3, p.load.off_s = 2e-3;
   Fix f;
   make_block(&f, 8, 8, 20, 1.6e-6, 1.6e-6, L, &p, NULL);
-  MechState *st = &f.st;
+  MechState *st = f.st;
   MechSolveInfo up, down;
   assert_int_equal(mech_advance(st, 1.5e-3, &up), NS_OK);
   double epmax = 0;
-  for (ptrdiff_t c = 0; c < st->ncell; c++) epmax = fmax(epmax, st->ep_n[c]);
+  for (ptrdiff_t c = 0; c < st->ncell; c++) epmax = fmax(epmax, st->fld.ep_n[c]);
   assert_int_equal(mech_advance(st, 2.5e-3, &down), NS_OK);
   /* rigid rotation about z: mean tangential displacement of the top face about the axis */
   const Grid *g = st->g;
@@ -281,7 +281,7 @@ static void test_plastic_step_cost(void **s) {
       ptrdiff_t n = grid_node_index(g->nx, g->ny, i, j, g->nz);
       double x = g->xn[i] - cx, y = g->yn[j] - cy, r2 = x * x + y * y;
       if (r2 == 0) continue;
-      rot += (x * st->u[st->ns + n] - y * st->u[n]) / r2, cnt++;
+      rot += (x * st->fld.u[st->ns + n] - y * st->fld.u[n]) / r2, cnt++;
     }
   rot /= cnt;
   printf("  25 %% step stretch, 8x8x20: load %d increments, %ld evaluations (max %ld); unload %d "
@@ -309,12 +309,12 @@ static void test_hourglass_bundle(void **s) {
   Fix f;
   assert_int_equal(grid_create_uniform(&f.g, 8, 3e-6, 8, 3e-6, 8, L), NS_OK);
   uint8_t *reg = cylinder(&f.g, 0.9e-6, 1);
-  assert_int_equal(mech_create(&f.st, &f.g, &p, reg), NS_OK);
+  assert_int_equal(mech_create(&f.st, &f.g, &p, reg, NULL), NS_OK);
   free(reg);
   MechSolveInfo si;
-  assert_int_equal(mech_advance(&f.st, 1.0, &si), NS_OK);
+  assert_int_equal(mech_advance(f.st, 1.0, &si), NS_OK);
   MechEnergies e;
-  mech_energies(&f.st, &e);
+  mech_energies(f.st, &e);
   printf("  bundle-like 30%% stretch: E_hg/E_int = %.3e (%ld sweeps, %d incr.)\n",
          e.hourglass / e.internal, si.iterations, si.increments);
   assert_true(e.hourglass < 0.05 * e.internal);

@@ -1,4 +1,7 @@
-/* Shared helpers for the mechanics tests (header-only, static). */
+/* Shared helpers for the mechanics tests (header-only, static).
+ * White-box: includes the private src/mech/mech_impl.h because tm_set_affine writes the
+ * displacement field directly and tm_cell_sig reads the committed stress (kernel-level checks
+ * of the element against closed forms); the tests use the public API where it serves. */
 #pragma once
 
 #include <math.h>
@@ -7,16 +10,18 @@
 
 #include "nervesim/grid.h"
 #include "nervesim/mech.h"
+#include "../src/mech/mech_impl.h"
 
 /* Graded axis: n cells over [0, L] with geometric growth ratio q (q = 1 uniform). */
 /* The usual fixture: a grid and the solid on it. */
 typedef struct {
   Grid g;
-  MechState st;
+  MechState *st;
 } Fix;
 
 static inline void unmake(Fix *f) {
-  mech_destroy(&f->st);
+  mech_destroy(f->st);
+  f->st = NULL;
   grid_destroy(&f->g);
 }
 
@@ -43,7 +48,7 @@ static inline void tm_set_affine(MechState *st, const double A[9]) {
     double X[3];
     tm_node_xyz(st->g, n, X);
     for (int r = 0; r < 3; r++)
-      st->u[r * st->ns + n] = (A[3 * r] - (r == 0)) * X[0] + (A[3 * r + 1] - (r == 1)) * X[1] +
+      st->fld.u[r * st->ns + n] = (A[3 * r] - (r == 0)) * X[0] + (A[3 * r + 1] - (r == 1)) * X[1] +
                               (A[3 * r + 2] - (r == 2)) * X[2];
   }
 }
@@ -64,5 +69,5 @@ static inline void tm_mul(const double *A, const double *B, double *C) {
 }
 
 static inline double tm_cell_sig(const MechState *st, ptrdiff_t c, int comp) {
-  return st->sig_n[comp * st->cs + c];
+  return st->fld.sig_n[comp * st->cs + c];
 }

@@ -39,21 +39,18 @@
 
 #include "nervesim/common.h"
 #include "nervesim/grid.h"
-#include "nervesim/kernels/mech_hex8.h"
 #include "nervesim/kernels/mech_material.h"
-#include "nervesim/kernels/mech_mg.h"
-#include "nervesim/kernels/mech_relax.h"
 
 #define MECH_BC_DRIVEN 8u /* bc bit: uz prescribed by the end-displacement load */
 
 typedef enum { MECH_QUASISTATIC = 0, MECH_DYNAMIC = 1 } MechMode;
 typedef enum { MECH_RELEASE_FORCE = 0, MECH_RELEASE_DISPLACEMENT = 1 } MechRelease;
 /* Quasi-static solver: plain damped relaxation, or FAS multigrid with the relaxation sweep as
- * the smoother (src/mech_mg.c; experimental: converges, falls back to relaxation if it does not,
+ * the smoother (src/mech/qs_fas.c; experimental: converges, falls back to relaxation if it does not,
  * but its V-cycle count still grows with the grid at nu = 0.49), or nonlinear preconditioned
- * conjugate gradients (src/mech_cg.c, default). */
+ * conjugate gradients (src/mech/qs_cg.c, default). */
 typedef enum { MECH_QS_RELAX = 0, MECH_QS_FAS = 1, MECH_QS_CG = 2 } MechQsSolver;
-/* What a failed solve or step ran into (README "Faults"); errmsg says it in words. */
+/* What a failed solve or step ran into (README "Faults"); mech_error says it in words. */
 typedef enum {
   MECH_FAULT_NONE = 0,
   MECH_FAULT_INVERTED,  /* an element with J = det F <= 0 */
@@ -83,7 +80,7 @@ int mech_material_set_total_strain_table(MechMaterial *m, int n, const double *e
 /* Kernel form (Lame constants, hardening segments) of a material. */
 int mech_matk_from_material(MechMatK *k, const MechMaterial *m);
 
-/* ---- module (src/mech.c, src/mech_out.c) ----------------------------------------------- */
+/* ---- module (src/mech/) ----------------------------------------------------------------- */
 typedef struct {
   double on_s, off_s, ramp_s;  /* history: defaults 2 ms, 67 ms, 0 (step) */
   double pressure_Pa;          /* lateral follower pressure (compression positive) */
@@ -108,7 +105,7 @@ typedef struct {
   int eig_elastic;                /* 1: a re-solve at a held load (eigenstrain only) is elastic
                                      about the committed plastic state, default 0 */
   MechQsSolver qs_solver;         /* default MECH_QS_CG; MECH_QS_RELAX the damped relaxation,
-                                     MECH_QS_FAS experimental (src/mech_mg.c) */
+                                     MECH_QS_FAS experimental (src/mech/qs_fas.c) */
   double qs_elastic_increment;    /* largest load-factor step while no cell yields (default 1:
                                      one step to first yield, then qs_max_increment steps);
                                      <= qs_max_increment restores fixed increments */
@@ -159,69 +156,14 @@ typedef struct {
   int asleep;              /* 1: nothing drove the mechanics */
 } MechSolveInfo;
 
-typedef struct {
-  const Grid *g;
-  MechParams p;
-  MechMatK matk[NS_NREGION];
-  ptrdiff_t nnode, ncell, ns, cs;
-  /* node fields (3 x ns) */
-  double *u, *v, *r, *rprev, *u_n, *u_nm1, *r_n, *fext, *fext_n, *cg_rold;
-  double *frel;        /* dead end force after a MECH_RELEASE_FORCE release (N) */
-  double *minv, *mass; /* inverse mass in use, physical lumped mass */
-  uint8_t *bc;         /* per node: bits 0..2 constrained x,y,z; MECH_BC_DRIVEN: z by the load */
-  /* cell fields */
-  double *sig, *sig_n, *ep, *ep_n, *eig, *eig_n, *be, *be_n, *q, *q_n, *rho_cell;
-  double *deig_prev;   /* eigenstrain change of the last committed increment (6 x cs) */
-  int prev_eig_only;   /* 1: that increment was at a fixed load (a piezo re-solve) */
-  uint8_t *region;
-  /* surface node list (all loads and supports live there) */
-  ptrdiff_t nbnd, cap_bnd, *bnd;
-  int uniform;         /* all regions share one material */
-  int eig_used;        /* eigenstrain has been non-zero */
-  int u_saved;         /* dynamic sweep already moved u into u_n */
-  double last_residual, fref_max, energy_scale;
-  /* load state */
-  double time_s, lambda_n, lambda_prev, release_lambda;
-  int released, have_prev_inc;
-  double strain_per_load; /* elastic steps: largest gradient change per unit load factor of the
-                             last elastic trial (0 = not known yet) */
-  double damping_c;    /* last adaptive damping coefficient */
-  /* energies */
-  MechEnergies en;
-  double dt_s, dt_prev_s; /* dynamic step in use */
-  double dt_limit;        /* element limit of the last force evaluation (s) */
-  ptrdiff_t dt_cell;
-  long steps;
-  MechHistory hist;
-  struct MechMG *mg;   /* FAS hierarchy (src/mech_mg.c), built on first use */
-  double cg_r0_hint;    /* residual norm at the committed state before a predictor (0 = none) */
-  int extra_flags;      /* MECH_K_* added to every evaluation of the present increment */
-  double *cg_coarse;    /* factorised CG coarse level kept between elastic piezo re-solves */
-  int cg_coarse_ok;     /* 1: cg_coarse holds the level of the present (elastic) stiffness */
-  int cg_state_ok;      /* 1: the CG's last evaluation, at the answer, stored the state (sig,
-                           ep, ...) and its energy sums in cg_hs: the commit reuses them */
-  MechHexSums cg_hs;
-  /* Elastic piezo re-solves (src/mech.c, eig_predictor): pz_f ~ K (u_n - u_nm1), the force of
-   * the last re-solve's displacement change, from a chain of pz_fok re-solves (0: none) whose
-   * scales multiply to pz_amp; pz_fs collects the present re-solve's force at u_n; pz_mode
-   * tells the CG what to do with its start evaluation (PZ_* in mech_internal.h), pz_a the
-   * predictor's scale; pz_hint_prev the last CG's reference norm from the committed state */
-  double *pz_f, *pz_fs, pz_a, pz_amp, pz_hint_prev;
-  int pz_fok, pz_mode;
-  long evaluations;     /* residual evaluations of the QS solvers so far, all included (the
-                           run report counts the solver's own only); a diagnostic, not saved
-                           in checkpoints */
-  /* scratch */
-  double *layer_sums, *rpart, *diag;
-  /* the last fault: kind, the cell (or node) it names, -1 when none */
-  MechFault fault;
-  ptrdiff_t fault_cell, fault_node;
-  char errmsg[1024];
-} MechState;
+/* The state is private to src/mech/ (src/mech/mech_impl.h). */
+typedef struct MechState MechState;
 
-/* Allocate and initialise. region: per-cell ids (copied), NULL = all ECM. */
-int mech_create(MechState *st, const Grid *g, const MechParams *p, const uint8_t *region);
-void mech_destroy(MechState *st);
+/* Allocate and initialise *st (NULL on failure; err says why, except when out of memory).
+ * region: per-cell ids (copied), NULL = all ECM. g must outlive the state. */
+int mech_create(MechState **st, const Grid *g, const MechParams *p, const uint8_t *region,
+                NsError *err);
+void mech_destroy(MechState *st); /* NULL is fine */
 /* Constrain extra components of a node (bitmask 1|2|4) at zero displacement. */
 void mech_constrain_node(MechState *st, ptrdiff_t node, unsigned mask);
 double mech_load_factor(const MechLoad *l, double t_s);
@@ -263,7 +205,7 @@ int mech_sample_patches(const MechState *st, ptrdiff_t npatch, const ptrdiff_t *
 void mech_cell_outputs(const MechState *st, double *ep, double *von_mises);
 /* Deformation gradient of one cell (row-major 3x3) for the current displacement. */
 void mech_cell_F(const MechState *st, ptrdiff_t c, double F[9]);
-/* Fault reports (src/mech_fault.c; one pass over the mesh, run only after a failure): the cell
+/* Fault reports (src/mech/faults.c; one pass over the mesh, run only after a failure): the cell
  * of smallest J = det F at u (the force kernel's one-point F; a NaN J counts as smallest), and
  * the node of the largest free residual component. */
 double mech_min_jacobian(const MechState *st, ptrdiff_t *cell);
@@ -292,6 +234,30 @@ int mech_stable_step_report(MechState *st, double t_end_s, double ns_per_cell_st
                             MechStepReport *rep);
 void mech_report_print(FILE *f, const MechStepReport *rep, MechMode mode);
 
-/* Write or read the evolving state as one checkpoint table group (src/mech_ckpt.c). */
+/* ---- exchange and accessors (src/mech/state.c) ---------------------------------------- */
+/* The eigenstrain the next solve sees (6 components xx yy zz yz xz xy, component q of cell c
+ * at eig[q cs + c], cs >= ncell): copied in. NS_ERR_INPUT if cs < ncell. */
+int mech_set_eigenstrain(MechState *st, const double *eig, ptrdiff_t cs);
+/* Read-only view of the displacement (m): component a of node n at u[a * stride + n]. */
+const double *mech_displacement(const MechState *st, ptrdiff_t *stride);
+/* Leading dimension of the per-cell fields (cell arrays given to mech_set_eigenstrain may use
+ * their own). */
+ptrdiff_t mech_cell_stride(const MechState *st);
+typedef struct {
+  ptrdiff_t nnode, ncell;
+  long steps;       /* dynamic steps so far */
+  long evaluations; /* quasistatic force evaluations so far, every solver and predictor */
+  double time_s;    /* time of the committed state */
+  double dt_s;      /* dynamic step in use */
+} MechCounts;
+void mech_counts(const MechState *st, MechCounts *c);
+const MechParams *mech_params(const MechState *st);
+const MechHistory *mech_history(const MechState *st);
+/* The last failure in words (empty when none): time, place, likely cause and remedy. */
+const NsError *mech_error(const MechState *st);
+/* The last fault's kind and the cell or node it names (-1 when none). */
+MechFault mech_fault_info(const MechState *st, ptrdiff_t *cell, ptrdiff_t *node);
+
+/* Write or read the evolving state as one checkpoint table group (src/mech/ckpt.c). */
 struct CkptIO;
 int mech_state_io(MechState *st, struct CkptIO *io, const char *group);

@@ -1,5 +1,5 @@
 /* Mechanics faults (README "Faults"): what went wrong, where, and what to change. The solvers
- * call these where a fault arises; each fills st->errmsg, st->fault, st->fault_cell/node and
+ * call these where a fault arises; each fills diag (err, fault, fault_cell/node) and
  * returns the status to pass up. They run only after a failure, so each may take a pass over
  * the mesh to find the place (the force kernel only says that some cell inverted). */
 #include <math.h>
@@ -32,8 +32,8 @@ double mech_max_residual(const MechState *st, ptrdiff_t *node, int *comp) {
   *node = 0, *comp = 0;
   for (int c = 0; c < 3; c++)
     for (ptrdiff_t n = 0; n < st->nnode; n++) {
-      if (st->bc[n] & (1u << c)) continue;
-      const double r = fabs(st->r[c * st->ns + n]);
+      if (st->fld.bc[n] & (1u << c)) continue;
+      const double r = fabs(st->fld.r[c * st->ns + n]);
       if (!(r <= rmax)) rmax = r, *node = n, *comp = c;
     }
   return rmax;
@@ -45,7 +45,7 @@ static double max_speed(const MechState *st, ptrdiff_t *node) {
   *node = 0;
   for (ptrdiff_t n = 0; n < st->nnode; n++) {
     double v2 = 0.0;
-    for (int c = 0; c < 3; c++) v2 += st->v[c * st->ns + n] * st->v[c * st->ns + n];
+    for (int c = 0; c < 3; c++) v2 += st->fld.v[c * st->ns + n] * st->fld.v[c * st->ns + n];
     if (!(v2 <= vmax)) vmax = v2, *node = n;
   }
   return sqrt(vmax);
@@ -69,7 +69,7 @@ static void node_place(const MechState *st, ptrdiff_t nd, char *b, size_t n) {
 }
 
 static int set_fault(MechState *st, MechFault f, ptrdiff_t cell, ptrdiff_t node) {
-  st->fault = f, st->fault_cell = cell, st->fault_node = node;
+  st->diag.fault = f, st->diag.fault_cell = cell, st->diag.fault_node = node;
   return f == MECH_FAULT_STEP ? NS_ERR_INPUT : NS_ERR_NUMERIC;
 }
 
@@ -79,7 +79,7 @@ int mech_fault_qs_inverted(MechState *st, double t_s, double lam0, double lam, p
   char where[160];
   cell_place(st, cell, where, sizeof where);
   const MechParams *p = &st->p;
-  snprintf(st->errmsg, sizeof st->errmsg,
+  ns_err(&st->diag.err,
            "inverted element (J = %.3g <= 0) at t = %.6g ms in the increment of load factor "
            "%.4g -> %.4g, %s%s; likely cause: the increment deforms that cell past inversion, "
            "or the load is more than the mesh can follow; remedy: smaller increments "
@@ -98,7 +98,7 @@ int mech_fault_qs_noconv(MechState *st, double t_s, double lam0, double lam, dou
   char where[160];
   node_place(st, node, where, sizeof where);
   const MechParams *p = &st->p;
-  snprintf(st->errmsg, sizeof st->errmsg,
+  ns_err(&st->diag.err,
            "no convergence at t = %.6g ms in the increment of load factor %.4g -> %.4g: "
            "relative residual %.3g > tol_force %g after %ld relaxation sweeps ([mechanics] "
            "max_iter = %d)%s%s; largest residual (%c) at %s; remedy: a larger max_iter, or "
@@ -111,7 +111,7 @@ int mech_fault_qs_noconv(MechState *st, double t_s, double lam0, double lam, dou
 
 int mech_fault_qs_diverged(MechState *st, double t_s, double lam0, double lam, int restarts) {
   const MechParams *p = &st->p;
-  snprintf(st->errmsg, sizeof st->errmsg,
+  ns_err(&st->diag.err,
            "relaxation diverged (NaN/Inf residual) at t = %.6g ms in the increment of load "
            "factor %.4g -> %.4g after %d restarts with doubled masses; likely cause: masses too "
            "light for the stiffness ([mechanics] mass_safety = %g) or an increment too large; "
@@ -184,7 +184,7 @@ int mech_fault_dynamic(MechState *st, MechFault f, double t_s, double dt, double
   char now[64] = "";
   if (lim0 != lim) snprintf(now, sizeof now, " (%.4g ns in the state at the fault)", 1e9 * lim);
   dynamic_remedy(st, f, dt, lim0, remedy, sizeof remedy);
-  snprintf(st->errmsg, sizeof st->errmsg, "dynamic: %s at t = %.6g ms, step %.4g ns vs element "
+  ns_err(&st->diag.err, "dynamic: %s at t = %.6g ms, step %.4g ns vs element "
            "stable limit %.4g ns%s; %s%s; %s", what, 1e3 * t_s, 1e9 * dt, 1e9 * lim0, now, where,
            extra, remedy);
   return set_fault(st, f, cell, node);

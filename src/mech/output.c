@@ -6,20 +6,6 @@
 
 #include "mech_impl.h"
 
-void mech_cell_F(const MechState *st, ptrdiff_t c, double F[9]) {
-  const Grid *g = st->g;
-  int i, j, k;
-  grid_cell_ijk(g, c, &i, &j, &k);
-  const double h[3] = {g->hx[i], g->hy[j], g->hz[k]};
-  for (int q = 0; q < 9; q++) F[q] = (q % 4 == 0);
-  for (int l = 0; l < 8; l++) {
-    int a = l & 1, b = (l >> 1) & 1, d = l >> 2;
-    ptrdiff_t n = grid_node_index(g->nx, g->ny, i + a, j + b, k + d);
-    const double s[3] = {2 * a - 1, 2 * b - 1, 2 * d - 1};
-    for (int r = 0; r < 3; r++)
-      for (int X = 0; X < 3; X++) F[3 * r + X] += st->u[r * st->ns + n] * s[X] / (4 * h[X]);
-  }
-}
 
 int mech_sample_patches(const MechState *st, ptrdiff_t np, const ptrdiff_t *cell,
                         const double *normal, double *eps_log, double *areal, double *axial,
@@ -58,33 +44,33 @@ int mech_sample_patches(const MechState *st, ptrdiff_t np, const ptrdiff_t *cell
       areal[p] = sqrt(a2) - 1.0;
     }
     if (axial) axial[p] = sqrt(F[2] * F[2] + F[5] * F[5] + F[8] * F[8]) - 1.0;
-    if (ep) ep[p] = st->ep_n[c];
+    if (ep) ep[p] = st->fld.ep_n[c];
   }
   return NS_OK;
 }
 
 void mech_cell_outputs(const MechState *st, double *ep, double *vm) {
   for (ptrdiff_t c = 0; c < st->ncell; c++) {
-    if (ep) ep[c] = st->ep_n[c];
+    if (ep) ep[c] = st->fld.ep_n[c];
     if (vm) {
       double s[6];
-      for (int q = 0; q < 6; q++) s[q] = st->sig_n[q * st->cs + c];
+      for (int q = 0; q < 6; q++) s[q] = st->fld.sig_n[q * st->cs + c];
       vm[c] = mech_von_mises(s);
     }
   }
 }
 
 void mech_energies(const MechState *st, MechEnergies *e) {
-  *e = st->en;
+  *e = st->rec.en;
   e->balance = e->external - (e->internal + e->hourglass + e->kinetic + e->viscous);
 }
 
 double mech_reaction_z0(const MechState *st) {
   double R = 0.0;
-  for (ptrdiff_t b = 0; b < st->nbnd; b++) {
-    ptrdiff_t n = st->bnd[b];
-    if (n < (ptrdiff_t)(st->g->nx + 1) * (st->g->ny + 1) && (st->bc[n] & 4u))
-      R += st->r_n[2 * st->ns + n] - st->fext_n[2 * st->ns + n];
+  for (ptrdiff_t b = 0; b < st->fld.nbnd; b++) {
+    ptrdiff_t n = st->fld.bnd[b];
+    if (n < (ptrdiff_t)(st->g->nx + 1) * (st->g->ny + 1) && (st->fld.bc[n] & 4u))
+      R += st->fld.r_n[2 * st->ns + n] - st->fld.fext_n[2 * st->ns + n];
   }
   return R;
 }
@@ -93,7 +79,7 @@ double mech_top_displacement(const MechState *st) {
   const Grid *g = st->g;
   double s = 0.0;
   for (int j = 0; j <= g->ny; j++)
-    for (int i = 0; i <= g->nx; i++) s += st->u[2 * st->ns + grid_node_index(g->nx, g->ny, i, j, g->nz)];
+    for (int i = 0; i <= g->nx; i++) s += st->fld.u[2 * st->ns + grid_node_index(g->nx, g->ny, i, j, g->nz)];
   return s / ((g->nx + 1) * (g->ny + 1));
 }
 
@@ -105,8 +91,8 @@ static int grow(double **a, ptrdiff_t n, ptrdiff_t cap) {
   return 1;
 }
 
-void mech_internal_history_append(MechState *st, double t_s, double iterations) {
-  MechHistory *h = &st->hist;
+void mech_history_append(MechState *st, double t_s, double iterations) {
+  MechHistory *h = &st->rec.hist;
   double **cols[] = {&h->time_s, &h->applied_displacement_m, &h->pressure_Pa, &h->reaction_force_N,
                      &h->iterations, &h->e_internal_J, &h->e_elastic_J, &h->e_plastic_J,
                      &h->e_kinetic_J, &h->e_hourglass_J, &h->e_viscous_J, &h->w_external_J,
@@ -120,16 +106,16 @@ void mech_internal_history_append(MechState *st, double t_s, double iterations) 
   }
   MechEnergies e;
   mech_energies(st, &e);
-  double v[] = {t_s, mech_top_displacement(st), st->lambda_n * st->p.load.pressure_Pa,
+  double v[] = {t_s, mech_top_displacement(st), st->load.lambda_n * st->p.load.pressure_Pa,
                 mech_reaction_z0(st), iterations, e.internal, e.elastic, e.plastic, e.kinetic,
                 e.hourglass, e.viscous, e.external, e.balance};
   for (int q = 0; q < ncol; q++) (*cols[q])[h->n] = v[q];
   h->n++;
-  double f = mech_internal_force_scale(st);  /* remember the largest force of the history */
-  if (f > st->fref_max) st->fref_max = f;
+  double f = mech_force_scale(st);  /* remember the largest force of the history */
+  if (f > st->rec.fref_max) st->rec.fref_max = f;
 }
 
-void mech_internal_history_free(MechHistory *h) {
+void mech_history_free(MechHistory *h) {
   double *cols[] = {h->time_s, h->applied_displacement_m, h->pressure_Pa, h->reaction_force_N,
                     h->iterations, h->e_internal_J, h->e_elastic_J, h->e_plastic_J,
                     h->e_kinetic_J, h->e_hourglass_J, h->e_viscous_J, h->w_external_J,
@@ -144,7 +130,7 @@ int mech_stable_step_report(MechState *st, double t_end_s, double ns_per_cell_st
   MechHexArgs a;
   MechHexSums hs;
   mech_hex_args(st, &a, MECH_K_DT);
-  a.r = st->rprev;  /* scratch: the forces are not wanted */
+  a.r = st->fld.rprev;  /* scratch: the forces are not wanted */
   a.rho_cell = NULL;
   mech_hex8_forces(&a, &hs);
   rep->dt_element_s = hs.dt_min;
@@ -153,7 +139,7 @@ int mech_stable_step_report(MechState *st, double t_end_s, double ns_per_cell_st
   rep->dt_bulkvisc_factor = sqrt(1 + b1 * b1) - b1;
   double lim = hs.dt_min * rep->dt_bulkvisc_factor;
   if (st->p.mass_scale_dt_s > 0) {
-    a.rho_cell = st->rho_cell;
+    a.rho_cell = st->fld.rho_cell;
     mech_hex8_forces(&a, &hs);
     rep->dt_massscaled_s = hs.dt_min * rep->dt_bulkvisc_factor;
     lim = rep->dt_massscaled_s;
@@ -163,8 +149,8 @@ int mech_stable_step_report(MechState *st, double t_end_s, double ns_per_cell_st
       int i, j, k;
       grid_cell_ijk(g, c, &i, &j, &k);
       double V0 = g->hx[i] * g->hy[j] * g->hz[k];
-      m0 += st->matk[st->region[c]].rho * V0;
-      m1 += st->rho_cell[c] * V0;
+      m0 += st->matk[st->fld.region[c]].rho * V0;
+      m1 += st->fld.rho_cell[c] * V0;
     }
     rep->added_mass_fraction = m1 / m0 - 1.0;
   }
@@ -173,13 +159,13 @@ int mech_stable_step_report(MechState *st, double t_end_s, double ns_per_cell_st
   /* quasi-static: the fictitious masses make the pseudo step 1 stable by construction */
   rep->qs_pseudo_dt = 1.0;
   mech_hex_args(st, &a, 0);
-  mech_hex8_gershgorin(&a, st->diag);
+  mech_hex8_gershgorin(&a, st->fld.diag);
   double ratio = 0;
   const double s = st->p.qs_mass_safety * 0.25;
   for (ptrdiff_t n = 0; n < st->nnode; n++) {
-    double m = st->p.mode == MECH_QUASISTATIC && st->minv[n] > 0 && st->have_prev_inc
-                   ? 1.0 / st->minv[n] : s * st->diag[n];
-    ratio = fmax(ratio, 0.25 * st->diag[n] / m);
+    double m = st->p.mode == MECH_QUASISTATIC && st->fld.minv[n] > 0 && st->qs.have_prev_inc
+                   ? 1.0 / st->fld.minv[n] : s * st->fld.diag[n];
+    ratio = fmax(ratio, 0.25 * st->fld.diag[n] / m);
   }
   rep->qs_gershgorin_ratio = ratio;
   const MechMatK *m = &st->matk[0];
@@ -187,7 +173,7 @@ int mech_stable_step_report(MechState *st, double t_end_s, double ns_per_cell_st
   rep->cd_over_cbar = sqrt((m->lam + 2 * m->mu) / E);
   rep->cells_along_load = st->g->nz;
   rep->qs_est_iterations = rep->cd_over_cbar * st->g->nz * log(1.0 / st->p.qs_tol_force);
-  double left = t_end_s - st->time_s;
+  double left = t_end_s - st->load.time_s;
   rep->est_steps = left > 0 ? left / rep->dt_chosen_s : 0;
   rep->ns_per_cell_step = ns_per_cell_step;
   double units = st->p.mode == MECH_DYNAMIC ? rep->est_steps : rep->qs_est_iterations;

@@ -1,5 +1,6 @@
-/* Materials as the scene gives them (Young's modulus, Poisson ratio, hardening table) and
- * their kernel form (Lame constants, hardening segments: include/nervesim/kernels/mech_material.h). */
+/* Mechanics parameters: the defaults (MechParams, MechMaterial) and the materials as the scene
+ * gives them (Young's modulus, Poisson ratio, hardening table) with their kernel form (Lame
+ * constants, hardening segments: include/nervesim/kernels/mech_material.h). */
 #include <math.h>
 #include <string.h>
 
@@ -66,4 +67,34 @@ int mech_matk_from_material(MechMatK *k, const MechMaterial *m) {
     if (!(3.0 * k->mu + k->H[s] > 0)) return NS_ERR_INPUT;  /* return must stay monotone */
   }
   return NS_OK;
+}
+
+void mech_params_default(MechParams *p) {
+  memset(p, 0, sizeof *p);
+  p->mode = MECH_QUASISTATIC;
+  p->formulation = MECH_FORM_JAUMANN;
+  for (int r = 0; r < NS_NREGION; r++) mech_material_default(&p->mat[r]);
+  p->load.on_s = 2e-3;
+  p->load.off_s = 67e-3;
+  p->load.release = MECH_RELEASE_FORCE;
+  p->hourglass_coef = 0.05;
+  p->qs_max_increment = 0.02;
+  p->qs_tol_force = 1e-5;  /* scenes: 1e-4 (src/scene_keys.c); the unit tests keep 1e-5 */
+  p->qs_tol_energy = 1e-10;
+  p->qs_max_iter = 200000;
+  p->qs_mass_safety = 1.1;
+  p->eig_tol = 1e-6;
+  p->qs_solver = MECH_QS_CG;  /* FAS is opt-in: it does not beat relaxation yet (qs_fas.c) */
+  p->qs_elastic_increment = 1.0;
+  p->qs_elastic_strain = 0.02;
+  p->qs_cg_coarse = 1;
+  p->mg_pre = 8;
+  p->mg_post = 8;
+  p->mg_coarse_iter = 400;
+  p->dt_safety = 0.9;
+  p->dt_growth = 1.05;
+  p->bv_lin = 0.06;
+  p->bv_quad = 1.2;
+  p->energy_tol = 0.05;
+  p->history_stride = 100;
 }

@@ -21,17 +21,11 @@
 
 #include "mech_impl.h"
 
-/* free-component dot products */
-double mech_internal_dot_free(const MechState *st, const double *a, const double *b) {
-  const ptrdiff_t ns = st->ns, nn = st->nnode;
-  double s = 0.0;
-  for (int c = 0; c < 3; c++) {
-    const unsigned bit = 1u << c;
-    for (ptrdiff_t n = 0; n < nn; n++)
-      if (!(st->bc[n] & bit)) s += a[c * ns + n] * b[c * ns + n];
-  }
-  return s;
-}
+
+/* What the CG does with its start evaluation r_s for the piezo bookkeeping (MechCgCtx.pz_mode):
+ * nothing; copy it to pz_fs (the start is u_n); pz_fs = r_s + pz_a pz_f, the residual at u_n
+ * by linearity, whose norm is the test's reference (qs.r0_hint); pz_fs set already. */
+enum { PZ_NONE = 0, PZ_COPY = 1, PZ_LINEAR = 2, PZ_SET = 3 };
 
 /* ---- two-level preconditioner: axial-slab coarse space -------------------------------
  * The slow modes of a slender near-incompressible block under a diagonal (mass) preconditioner
@@ -83,7 +77,7 @@ static void coarse_restrict(const CgCoarse *cc, const MechState *st, const doubl
         double m[CG_NP];
         poly(cc->xs[i], cc->ys[j], m);
         for (int c = 0; c < 3; c++) {
-          if (st->bc[n] & (1u << c)) continue;
+          if (st->fld.bc[n] & (1u << c)) continue;
           const double rv = r[c * ns + n];
           for (int q = 0; q < CG_NP; q++) sum[c][q] += m[q] * rv;
         }
@@ -120,7 +114,7 @@ static void coarse_prolong(const CgCoarse *cc, const MechState *st, const double
         double m[CG_NP];
         poly(cc->xs[i], cc->ys[j], m);
         for (int c = 0; c < 3; c++) {
-          if (st->bc[n] & (1u << c)) continue;
+          if (st->fld.bc[n] & (1u << c)) continue;
           double v = 0.0;
           for (int q = 0; q < CG_NP; q++) v += m[q] * a[c][q];
           z[c * ns + n] += v;
@@ -129,7 +123,7 @@ static void coarse_prolong(const CgCoarse *cc, const MechState *st, const double
   }
 }
 
-ptrdiff_t mech_internal_cg_coarse_size(const Grid *g) {
+static ptrdiff_t cg_coarse_size(const Grid *g) {
   const ptrdiff_t nc = 3 * CG_NP * ((g->nz < CG_NZC ? g->nz : CG_NZC) + 1);
   return nc * nc;
 }
@@ -176,19 +170,19 @@ static int coarse_build(CgCoarse *cc, MechState *st, double lam, const double *r
   MechHexSums hs;
   memset(K, 0, (size_t)nc * nc * sizeof(double));
   coarse_restrict(cc, st, r0, r0c);
-  memcpy(usave, st->u, n3 * sizeof(double));
+  memcpy(usave, st->fld.u, n3 * sizeof(double));
   for (int c = 0; c < 3; c++)
     for (int p = 0; p < CG_NP; p++)
       for (int colour = 0; colour < 3; colour++) {
         if (colour >= nh) continue;
         memset(e, 0, sizeof e);
         for (int h = colour; h < nh; h += 3) e[mode_index(cc, c, p, h)] = 1.0;
-        coarse_prolong(cc, st, e, hp, st->u);
-        int rc = mech_internal_residual(st, lam, 0, 0.0, &hs);
+        coarse_prolong(cc, st, e, hp, st->fld.u);
+        int rc = mech_residual(st, lam, 0, 0.0, &hs);
         (*evals)++;
-        memcpy(st->u, usave, n3 * sizeof(double));
+        memcpy(st->fld.u, usave, n3 * sizeof(double));
         if (rc != NS_OK) return rc;
-        coarse_restrict(cc, st, st->r, col);
+        coarse_restrict(cc, st, st->fld.r, col);
         for (int i = 0; i < nc; i++) {
           const int hi = i % nh;  /* the probed hat next to hat hi (|hi - hj| <= 1) */
           int hj = -1;
@@ -229,7 +223,7 @@ static void precondition(const CgCoarse *cc, const MechState *st, const double *
   for (int c = 0; c < 3; c++) {
     const unsigned bit = 1u << c;
     for (ptrdiff_t n = 0; n < nn; n++)
-      z[c * ns + n] = (st->bc[n] & bit) ? 0.0 : st->minv[n] * r[c * ns + n];
+      z[c * ns + n] = (st->fld.bc[n] & bit) ? 0.0 : st->fld.minv[n] * r[c * ns + n];
   }
   if (!cc->on) return;
   const int nc = cc->nc;
@@ -244,10 +238,14 @@ static void precondition(const CgCoarse *cc, const MechState *st, const double *
   coarse_prolong(cc, st, y, 1.0, z);
 }
 
-int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *res_out) {
+static int cg_solve(MechState *st, double lam, double t_s, MechSolveOut *out) {
   const ptrdiff_t ns = st->ns, nn = st->nnode, n3 = 3 * ns;
-  double *u = st->u, *d = st->v, *rg = st->rprev, *ro = st->cg_rold;
+  double *u = st->fld.u, *d = st->fld.v, *rg = st->fld.rprev, *ro = st->cg.rold;
   const int refresh = 25, restart = 500;
+  memset(out, 0, sizeof *out);
+  /* an elastic re-solve on the stiffness of the last one keeps its masses with its coarse
+   * level: the Gershgorin pass costs more than a force evaluation */
+  if (!((st->qs.extra_flags & MECH_K_ELASTIC) && st->cg.coarse_ok)) mech_gershgorin_masses(st);
   MechHexSums hs;
   long it = 0, evals = 0;
   double alpha_prev = 1.0, res = INFINITY, rz_old = 0.0, r0;
@@ -266,46 +264,45 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
   }
   /* piezo re-solves elastic about a fixed state all have the same stiffness: the coarse level
    * built by the first serves the rest (any other solve invalidates it) */
-  const int reuse = (st->extra_flags & MECH_K_ELASTIC);
-  if (!reuse) st->cg_coarse_ok = 0;
-  if (want_coarse && reuse && st->cg_coarse_ok) {
-    memcpy(cc.L, st->cg_coarse, (size_t)cc.nc * cc.nc * sizeof(double));
+  const int reuse = (st->qs.extra_flags & MECH_K_ELASTIC);
+  if (!reuse) st->cg.coarse_ok = 0;
+  if (want_coarse && reuse && st->cg.coarse_ok) {
+    memcpy(cc.L, st->cg.coarse, (size_t)cc.nc * cc.nc * sizeof(double));
     cc.on = 1;
     want_coarse = 0;
   }
   memset(d, 0, n3 * sizeof(double));
-  st->cg_state_ok = 0;
-  rc = mech_internal_residual(st, lam, 0, 0.0, &hs);
+  rc = mech_residual(st, lam, 0, 0.0, &hs);
   evals++;
   if (rc != NS_OK) goto fail;
-  memcpy(rg, st->r, n3 * sizeof(double));
+  memcpy(rg, st->fld.r, n3 * sizeof(double));
   fresh = 1;
-  r0 = sqrt(mech_internal_dot_free(st, rg, rg));  /* no load, no reaction (pure eigenstrain): relative drop */
-  if (st->pz_mode == PZ_COPY) {  /* piezo bookkeeping (mech.c, eig_predictor) */
-    memcpy(st->pz_fs, rg, n3 * sizeof(double));
-  } else if (st->pz_mode == PZ_LINEAR) {  /* the residual at u_n, by linearity */
-    for (ptrdiff_t i = 0; i < n3; i++) st->pz_fs[i] = rg[i] + st->pz_a * st->pz_f[i];
-    st->cg_r0_hint = sqrt(mech_internal_dot_free(st, st->pz_fs, st->pz_fs));
-    if (st->cg_r0_hint > 0.9 * mech_internal_force_scale(st)) {
+  r0 = sqrt(mech_dot_free(st, rg, rg));  /* no load, no reaction (pure eigenstrain): relative drop */
+  if (st->cg.pz_mode == PZ_COPY) {  /* piezo bookkeeping (qs_predict.c, mech_predict_eig) */
+    memcpy(st->cg.pz_fs, rg, n3 * sizeof(double));
+  } else if (st->cg.pz_mode == PZ_LINEAR) {  /* the residual at u_n, by linearity */
+    for (ptrdiff_t i = 0; i < n3; i++) st->cg.pz_fs[i] = rg[i] + st->cg.pz_a * st->cg.pz_f[i];
+    st->qs.r0_hint = sqrt(mech_dot_free(st, st->cg.pz_fs, st->cg.pz_fs));
+    if (st->qs.r0_hint > 0.9 * mech_force_scale(st)) {
       /* the reference may then be this estimate: evaluate u_n after all (rare) */
       memcpy(z, u, n3 * sizeof(double));
-      memcpy(u, st->u_n, n3 * sizeof(double));
-      rc = mech_internal_residual(st, lam, 0, 0.0, &hs);
+      memcpy(u, st->fld.u_n, n3 * sizeof(double));
+      rc = mech_residual(st, lam, 0, 0.0, &hs);
       evals++;
       memcpy(u, z, n3 * sizeof(double));
       if (rc != NS_OK) goto fail;
-      memcpy(st->pz_fs, st->r, n3 * sizeof(double));
-      st->cg_r0_hint = sqrt(mech_internal_dot_free(st, st->r, st->r));
-      st->pz_mode = PZ_SET;
-      memcpy(st->r, rg, n3 * sizeof(double));  /* r of the start again (u is restored) */
+      memcpy(st->cg.pz_fs, st->fld.r, n3 * sizeof(double));
+      st->qs.r0_hint = sqrt(mech_dot_free(st, st->fld.r, st->fld.r));
+      st->cg.pz_mode = PZ_SET;
+      memcpy(st->fld.r, rg, n3 * sizeof(double));  /* r of the start again (u is restored) */
     }
   }
-  st->pz_hint_prev = st->cg_r0_hint;
-  r0 = fmax(r0, st->cg_r0_hint);     /* measured before a predictor moved u */
+  st->cg.pz_hint_prev = st->qs.r0_hint;
+  r0 = fmax(r0, st->qs.r0_hint);     /* measured before a predictor moved u */
   for (;;) {
-    const double rr = mech_internal_dot_free(st, rg, rg);
+    const double rr = mech_dot_free(st, rg, rg);
     if (!isfinite(rr)) goto fail;
-    const double fref = fmax(mech_internal_force_scale(st), r0);
+    const double fref = fmax(mech_force_scale(st), r0);
     const double rel = sqrt(rr) / fmax(fref, 1e-300);
     if (fresh) res = rel;
     if (rel <= st->p.qs_tol_force) {
@@ -313,29 +310,29 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
       /* confirm on the true residual. It is usually the last evaluation, so it also stores the
        * state and the energy sums: the commit (mech.c, finish_increment) then needs no
        * evaluation of its own at the same u (one of the ~4 a piezo re-solve needs at least) */
-      rc = mech_internal_residual(st, lam, MECH_K_STATE | MECH_K_ENERGY, 0.0, &hs);
+      rc = mech_residual(st, lam, MECH_K_STATE | MECH_K_ENERGY, 0.0, &hs);
       evals++;
       if (rc != NS_OK) goto fail;
-      memcpy(rg, st->r, n3 * sizeof(double));
+      memcpy(rg, st->fld.r, n3 * sizeof(double));
       fresh = 1;
-      st->cg_hs = hs;
-      st->cg_state_ok = !st->p.qs_cg_no_reuse;
+      out->hs = hs;
+      out->state_ok = !st->p.qs_cg_no_reuse;
       continue;
     }
-    st->cg_state_ok = 0;  /* u moves on */
+    out->state_ok = 0;  /* u moves on */
     if (evals >= st->p.qs_max_iter) break;
     if (want_coarse && !cc.on && fresh) {  /* the start needs work: build the coarse level */
       want_coarse = 0;
       rc = coarse_build(&cc, st, lam, rg, usave, &evals);
       if (rc != NS_OK) goto fail;
       if (reuse && cc.on) {
-        memcpy(st->cg_coarse, cc.L, (size_t)cc.nc * cc.nc * sizeof(double));
-        st->cg_coarse_ok = 1;
+        memcpy(st->cg.coarse, cc.L, (size_t)cc.nc * cc.nc * sizeof(double));
+        st->cg.coarse_ok = 1;
       }
     }
     /* Polak-Ribiere(+): beta = z.(r - r_old) / (z_old.r_old), z = P r */
     precondition(&cc, st, rg, z);
-    const double rz = mech_internal_dot_free(st, z, rg), zro = mech_internal_dot_free(st, z, ro);
+    const double rz = mech_dot_free(st, z, rg), zro = mech_dot_free(st, z, ro);
     double beta = 0.0;
     if (rz_old > 0 && since_restart < restart) beta = fmax(0.0, (rz - zro) / rz_old);
     if (beta == 0.0) since_restart = 0;
@@ -345,8 +342,8 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
       const unsigned bit = 1u << c;
       for (ptrdiff_t n = 0; n < nn; n++) {
         const ptrdiff_t i = c * ns + n;
-        d[i] = (st->bc[n] & bit) ? 0.0 : z[i] + beta * d[i];
-        rd += (st->bc[n] & bit) ? 0.0 : d[i] * rg[i];
+        d[i] = (st->fld.bc[n] & bit) ? 0.0 : z[i] + beta * d[i];
+        rd += (st->fld.bc[n] & bit) ? 0.0 : d[i] * rg[i];
       }
     }
     if (!(rd > 0)) { /* not a descent direction: steepest descent */
@@ -358,7 +355,7 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
     double s = alpha_prev;
     for (int tries = 0;; tries++) {  /* a probe that inverts a cell: shorten it */
       for (ptrdiff_t i = 0; i < n3; i++) u[i] += s * d[i];
-      rc = mech_internal_residual(st, lam, 0, 0.0, &hs);
+      rc = mech_residual(st, lam, 0, 0.0, &hs);
       evals++;
       if (rc == NS_OK || tries == 8) break;
       for (ptrdiff_t i = 0; i < n3; i++) u[i] -= s * d[i];
@@ -366,46 +363,127 @@ int mech_cg_solve(MechState *st, double lam, double t_s, long *iters, double *re
     }
     it++;
     if (rc != NS_OK) goto fail;
-    const double dKd = -(mech_internal_dot_free(st, st->r, d) - rd) / s;
+    const double dKd = -(mech_dot_free(st, st->fld.r, d) - rd) / s;
     double alpha = dKd > 0 ? rd / dKd : 2.0 * s;  /* negative curvature: step on, restart */
     if (!isfinite(alpha)) goto fail;
     if (alpha > 1e3 * s) alpha = 1e3 * s;
     for (ptrdiff_t i = 0; i < n3; i++) u[i] += (alpha - s) * d[i];
     const double q = alpha / s;
     memcpy(ro, rg, n3 * sizeof(double));
-    for (ptrdiff_t i = 0; i < n3; i++) rg[i] += q * (st->r[i] - rg[i]);
+    for (ptrdiff_t i = 0; i < n3; i++) rg[i] += q * (st->fld.r[i] - rg[i]);
     rz_old = rz;
     alpha_prev = alpha;
     fresh = 0;
     if (dKd <= 0 || it % refresh == 0) {
-      rc = mech_internal_residual(st, lam, 0, 0.0, &hs);
+      rc = mech_residual(st, lam, 0, 0.0, &hs);
       evals++;
       if (rc != NS_OK) goto fail;
-      memcpy(rg, st->r, n3 * sizeof(double));
+      memcpy(rg, st->fld.r, n3 * sizeof(double));
       fresh = 1;
       if (dKd <= 0) rz_old = 0.0;
     }
   }
   ns_free(z), ns_free(usave), coarse_free(&cc);
-  *iters = evals;
-  *res_out = res;
+  out->evals = evals;
+  out->residual = res;
   if (!(res <= st->p.qs_tol_force)) {
-    st->cg_state_ok = 0;
-    st->pz_mode = PZ_NONE;
-    snprintf(st->errmsg, sizeof st->errmsg, "nonlinear CG reached relative residual %.3g in %ld "
+    out->state_ok = 0;
+    st->cg.pz_mode = PZ_NONE;
+    ns_err(&st->diag.err, "nonlinear CG reached relative residual %.3g in %ld "
              "force evaluations", res, evals);
     (void)t_s, (void)lam;
     return NS_ERR_NUMERIC;
   }
   return NS_OK;
 fail:
-  st->cg_state_ok = 0;
-  st->pz_mode = PZ_NONE;  /* the answer comes from elsewhere: the piezo chain ends */
+  out->state_ok = 0;
+  st->cg.pz_mode = PZ_NONE;  /* the answer comes from elsewhere: the piezo chain ends */
   ns_free(z), ns_free(usave), coarse_free(&cc);
-  *iters = evals;
-  *res_out = INFINITY;
-  snprintf(st->errmsg, sizeof st->errmsg, "nonlinear CG stopped after %ld force evaluations "
+  out->evals = evals;
+  out->residual = INFINITY;
+  ns_err(&st->diag.err, "nonlinear CG stopped after %ld force evaluations "
            "by %s", evals, rc == NS_ERR_MEMORY ? "lack of memory" : rc != NS_OK ? "an inverted "
            "element" : "a non-finite residual");
   return NS_ERR_NUMERIC;
 }
+
+/* ---- piezo re-solves (MechQsOps resolve_*, called by qs.c and qs_predict.c) ------------ */
+/* Elastic re-solves (the default) can skip the evaluation at the committed state: at u = u_n
+ * the elastic trial stress is sigma_n - C : de exactly (no rotation, no strain increment, no
+ * return mapping), so the residual there is linear in the eigenstrain change, and the CG's
+ * start residual r_s at u_n + a D (D = u_n - u_nm1) gives it as r_s + a K D (mech_cg.c). K D is
+ * carried from one re-solve to the next without evaluations: K D_new = (r_s - r_final) + a K D
+ * (pz_f), exact up to the tangent's drift and the leftovers r_final (~tol each). Only the norm
+ * is used, as the reference of the relative test, and the estimate drifts (measured on
+ * scenes/default.ini: 2e-4 of the norm per re-solve, 0.75 % after 30), which in an unloaded
+ * scene, where this norm is the reference, moved the axial displacement by 0.9 % (the
+ * tolerance-level noise of the slowest mode; perf/PIEZO_RESOLVE.md). So the estimate is used
+ * only where the reaction is the reference: the last re-solve's norm below half the force
+ * scale (and the CG evaluates u_n after all if the estimate comes within 0.9 of it), and the
+ * answers are those of the evaluated norm bit for bit. A chain of PZ_CHAIN re-solves or a
+ * product of the scales |a| above PZ_AMP (the recursion multiplies the old force's error by a)
+ * evaluates u_n as before and restarts it from the exact force. */
+#define PZ_CHAIN 50
+#define PZ_AMP 2.0
+
+static void cg_resolve_begin(MechState *st, int elastic) {
+  st->cg.pz_mode = elastic ? PZ_COPY : PZ_NONE;  /* the start is u_n unless a predictor moves it */
+  if (!elastic) st->cg.pz_fok = 0;
+}
+
+/* The residual at u_n by linearity (PZ_LINEAR) while the chain holds and the reaction, not
+ * this estimate, is the reference. */
+static int cg_resolve_linear(MechState *st, double a) {
+  MechCgCtx *c = &st->cg;
+  if (!(c->pz_fok > 0 && c->pz_fok < PZ_CHAIN && c->pz_amp * fabs(a) <= PZ_AMP &&
+        c->pz_hint_prev < 0.5 * mech_force_scale(st)))
+    return 0;
+  c->pz_mode = PZ_LINEAR;
+  c->pz_a = a;
+  c->pz_amp *= fabs(a);
+  return 1;
+}
+
+static void cg_resolve_exact(MechState *st) {
+  memcpy(st->cg.pz_fs, st->fld.r, 3 * st->ns * sizeof(double));
+  st->cg.pz_mode = PZ_SET;
+  st->cg.pz_fok = 0;  /* a fresh chain */
+  st->cg.pz_amp = 1.0;
+}
+
+/* A committed elastic re-solve leaves pz_f = K (u_n - u_nm1) = its start force at the old u_n
+ * minus its converged residual (still in st->fld.r); anything else ends the chain. */
+static void cg_resolve_end(MechState *st, int rc, int trial) {
+  MechCgCtx *c = &st->cg;
+  if (c->pz_mode != PZ_NONE && rc == NS_OK && !trial) {
+    for (ptrdiff_t i = 0; i < 3 * st->ns; i++) c->pz_f[i] = c->pz_fs[i] - st->fld.r[i];
+    c->pz_fok = c->pz_mode == PZ_LINEAR ? c->pz_fok + 1 : 1;  /* else exact: a new chain */
+    if (c->pz_mode != PZ_LINEAR) c->pz_amp = 1.0;
+  } else {
+    c->pz_fok = 0;
+  }
+  c->pz_mode = PZ_NONE;
+}
+
+/* The context exists whatever the solver: the checkpoint stores it (ckpt.c). */
+static int cg_init(MechState *st) {
+  MechCgCtx *c = &st->cg;
+  const ptrdiff_t n3 = 3 * st->ns;
+  c->coarse_n = cg_coarse_size(st->g);
+  c->rold = ns_alloc_double(n3);
+  c->pz_f = ns_alloc_double(n3);
+  c->pz_fs = ns_alloc_double(n3);
+  c->coarse = ns_alloc_double(c->coarse_n);
+  return c->rold && c->pz_f && c->pz_fs && c->coarse ? NS_OK : NS_ERR_MEMORY;
+}
+
+static void cg_free(MechState *st) {
+  MechCgCtx *c = &st->cg;
+  ns_free(c->rold), ns_free(c->pz_f), ns_free(c->pz_fs), ns_free(c->coarse);
+  memset(c, 0, sizeof *c);
+}
+
+const MechQsOps mech_qs_cg_ops = {.name = "cg", .init = cg_init, .solve = cg_solve,
+                                  .free = cg_free, .resolve_begin = cg_resolve_begin,
+                                  .resolve_linear = cg_resolve_linear,
+                                  .resolve_exact = cg_resolve_exact, .resolve_end = cg_resolve_end};
