@@ -45,6 +45,9 @@ static void make(Fix *f, int nx, int ny, int nz, double q, MechFormulation form,
   assert_int_equal(grid_create(&f->g, nx, x, ny, y, nz, z), NS_OK);
   MechParams p;
   mech_params_default(&p);
+  /* the kernel checks' thresholds (roundoff of rigid rotations, patch tests) were set at
+   * nu = 0.49, the default before it followed the schema's 0.499: pinned */
+  for (int r = 0; r < NS_NREGION; r++) p.mat[r].nu = 0.49;
   p.formulation = form;
   uint8_t *reg = NULL;
   if (regions) {

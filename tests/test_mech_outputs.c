@@ -16,6 +16,10 @@ static void test_eigenstrain_and_sleep(void **s) {
   MechParams p;
   mech_params_default(&p);
   p.load.on_s = 0;
+  /* the stress bound below was set at the module's defaults before they followed the schema
+   * (nu 0.49, tol_force 1e-5; now 0.499 and 1e-4): pinned */
+  for (int r = 0; r < NS_NREGION; r++) p.mat[r].nu = 0.49;
+  p.qs_tol_force = 1e-5;
   Fix f;
   assert_int_equal(grid_create_uniform(&f.g, 3, 1e-6, 3, 1e-6, 6, 2e-6), NS_OK);
   assert_int_equal(mech_create(&f.st, &f.g, &p, NULL, NULL), NS_OK);
@@ -65,6 +69,8 @@ static void test_piezo_commit_reuses_confirm(void **s) {
     p.load.stretch = 1, p.load.end_displacement_m = 0.01 * 4e-6;
     p.eig_elastic = 1;
     p.qs_tol_force = 1e-4;
+    /* the saved-evaluation margin below was measured at nu = 0.49 (the old default): pinned */
+    for (int r = 0; r < NS_NREGION; r++) p.mat[r].nu = 0.49;
     p.qs_cg_no_reuse = v == 1;
     assert_int_equal(grid_create_uniform(&f[v].g, 4, 1e-6, 4, 1e-6, 8, 4e-6), NS_OK);
     assert_int_equal(mech_create(&f[v].st, &f[v].g, &p, NULL, NULL), NS_OK);

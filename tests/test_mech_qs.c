@@ -231,6 +231,9 @@ static void test_hard_thin_layer(void **s) {
     if (load == 0) p.load.pressure_Pa = 192e3;
     else p.load.stretch = 1, p.load.end_displacement_m = 0.05 * z[nz - 1];
     p.qs_max_increment = 0.1;
+    /* the closed form below is written for nu = 0.49 (the module default before it followed
+     * the schema's 0.499): pinned */
+    for (int r = 0; r < NS_NREGION; r++) p.mat[r].nu = 0.49;
     Fix f;
     assert_int_equal(grid_create(&f.g, nx - 1, x, 4, y, nz - 1, z), NS_OK);
     assert_int_equal(mech_create(&f.st, &f.g, &p, NULL, NULL), NS_OK);

@@ -69,7 +69,7 @@ typedef struct {
   double ep[MECH_MAXPTS];     /* equivalent plastic strain, strictly increasing, ep[0] = 0 */
 } MechMaterial;
 
-/* 1 GPa, 0.49, 1000 kg/m^3, the default Abaqus-style table. */
+/* 1 GPa, 0.499, 1000 kg/m^3, the default Abaqus-style table (the scene schema's defaults). */
 void mech_material_default(MechMaterial *m);
 /* Literal reading: n (total strain, stress) pairs converted to a plastic-strain table
  * (ep = eps - sigma/E; points that do not increase ep are merged, the largest stress kept).
@@ -97,13 +97,13 @@ typedef struct {
   double hourglass_coef;          /* FB kappa, default 0.05 */
   /* quasistatic (dynamic relaxation) */
   double qs_max_increment;        /* largest load-factor change per increment, default 0.02 */
-  double qs_tol_force;            /* ||r_free|| <= tol ||reaction or applied||, default 1e-5 */
+  double qs_tol_force;            /* ||r_free|| <= tol ||reaction or applied||, default 1e-4 */
   double qs_tol_energy;           /* KE <= tol * internal energy, default 1e-10 */
   int qs_max_iter;                /* per increment, default 200000 */
   double qs_mass_safety;          /* masses = safety * Gershgorin bound, default 1.1 */
   double eig_tol;                 /* re-solve when max|eig - eig_n| exceeds it, default 1e-6 */
   int eig_elastic;                /* 1: a re-solve at a held load (eigenstrain only) is elastic
-                                     about the committed plastic state, default 0 */
+                                     about the committed plastic state, default 1 */
   MechQsSolver qs_solver;         /* default MECH_QS_CG; MECH_QS_RELAX the damped relaxation,
                                      MECH_QS_FAS experimental (src/mech/qs_fas.c) */
   double qs_elastic_increment;    /* largest load-factor step while no cell yields (default 1:
@@ -130,6 +130,7 @@ typedef struct {
   double energy_tol;              /* balance error that flags an instability, default 0.05 */
   int history_stride;             /* dynamic: record every n steps, default 100 */
 } MechParams;
+/* The scene schema's defaults (src/scene_keys.c) for every field a key sets (tests/test_defaults.c). */
 void mech_params_default(MechParams *p);
 
 typedef struct {

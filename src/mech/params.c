@@ -9,7 +9,7 @@
 void mech_material_default(MechMaterial *m) {
   memset(m, 0, sizeof *m);
   m->E_Pa = 1e9;
-  m->nu = 0.49;
+  m->nu = 0.499; /* material.nu (src/scene_keys.c: every default mirrors the schema) */
   m->density_kg_m3 = 1000.0;
   m->npts = 2;
   m->sy_Pa[0] = 0.21e9;
@@ -79,11 +79,12 @@ void mech_params_default(MechParams *p) {
   p->load.release = MECH_RELEASE_FORCE;
   p->hourglass_coef = 0.05;
   p->qs_max_increment = 0.02;
-  p->qs_tol_force = 1e-5;  /* scenes: 1e-4 (src/scene_keys.c); the unit tests keep 1e-5 */
+  p->qs_tol_force = 1e-4;  /* mechanics.tol_force (tests/test_defaults.c checks each) */
   p->qs_tol_energy = 1e-10;
   p->qs_max_iter = 200000;
   p->qs_mass_safety = 1.1;
   p->eig_tol = 1e-6;
+  p->eig_elastic = 1;  /* coupling.piezo_plastic = false */
   p->qs_solver = MECH_QS_CG;  /* FAS is opt-in: it does not beat relaxation yet (qs_fas.c) */
   p->qs_elastic_increment = 1.0;
   p->qs_elastic_strain = 0.02;
