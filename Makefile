@@ -86,6 +86,7 @@ $(BUILD)/%.o: %.c Makefile | depcheck
 
 $(LIB): $(LIB_OBJ)
 	@mkdir -p $(dir $@)
+	@rm -f $@
 	$(AR) rcs $@ $^
 
 $(BIN): $(BUILD)/src/main.o $(LIB)

@@ -8,7 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "mech_internal.h"
+#include "mech_impl.h"
 #include "nervesim/checkpoint.h"
 
 static int history_reserve(MechHistory *h, ptrdiff_t n) {
@@ -29,39 +29,39 @@ static int history_reserve(MechHistory *h, ptrdiff_t n) {
 int mech_state_io(MechState *st, CkptIO *io, const char *group) {
   const size_t n3 = 3 * (size_t)st->ns, c6 = 6 * (size_t)st->cs, c1 = (size_t)st->cs;
   const size_t nn = (size_t)st->ns;
-  MechEnergies *e = &st->en;
-  MechHistory *h = &st->hist;
+  MechEnergies *e = &st->rec.en;
+  MechHistory *h = &st->rec.hist;
   const CkptField t[] = {
-      CKPT_FIN("u", st->u, n3), CKPT_ARR("v", st->v, n3), CKPT_ARR("r", st->r, n3),
-      CKPT_ARR("rprev", st->rprev, n3), CKPT_FIN("u_n", st->u_n, n3),
-      CKPT_ARR("u_nm1", st->u_nm1, n3), CKPT_ARR("r_n", st->r_n, n3),
-      CKPT_ARR("fext", st->fext, n3), CKPT_ARR("fext_n", st->fext_n, n3),
-      CKPT_ARR("frel", st->frel, n3), CKPT_ARR("cg_rold", st->cg_rold, n3),
-      CKPT_ARR("minv", st->minv, nn), CKPT_ARR("mass", st->mass, nn), CKPT_ARR("diag", st->diag, nn),
-      CKPT_ARR("bc", st->bc, nn),
-      CKPT_ARR("sig", st->sig, c6), CKPT_FIN("sig_n", st->sig_n, c6), CKPT_ARR("eig", st->eig, c6),
-      CKPT_ARR("eig_n", st->eig_n, c6), CKPT_ARR("be", st->be, c6), CKPT_ARR("be_n", st->be_n, c6),
-      CKPT_ARR("ep", st->ep, c1), CKPT_FIN("ep_n", st->ep_n, c1), CKPT_ARR("q", st->q, c1),
-      CKPT_ARR("q_n", st->q_n, c1), CKPT_ARR("rho_cell", st->rho_cell, c1),
-      CKPT_VAL("eig_used", &st->eig_used), CKPT_VAL("u_saved", &st->u_saved),
-      CKPT_VAL("last_residual", &st->last_residual), CKPT_VAL("fref_max", &st->fref_max),
-      CKPT_VAL("energy_scale", &st->energy_scale), CKPT_VAL("time_s", &st->time_s),
-      CKPT_VAL("lambda_n", &st->lambda_n), CKPT_VAL("lambda_prev", &st->lambda_prev),
-      CKPT_VAL("release_lambda", &st->release_lambda), CKPT_VAL("released", &st->released),
-      CKPT_VAL("have_prev_inc", &st->have_prev_inc), CKPT_VAL("prev_eig_only", &st->prev_eig_only),
-      CKPT_ARR("deig_prev", st->deig_prev, c6),
-      CKPT_VAL("strain_per_load", &st->strain_per_load), CKPT_VAL("damping_c", &st->damping_c),
+      CKPT_FIN("u", st->fld.u, n3), CKPT_ARR("v", st->fld.v, n3), CKPT_ARR("r", st->fld.r, n3),
+      CKPT_ARR("rprev", st->fld.rprev, n3), CKPT_FIN("u_n", st->fld.u_n, n3),
+      CKPT_ARR("u_nm1", st->fld.u_nm1, n3), CKPT_ARR("r_n", st->fld.r_n, n3),
+      CKPT_ARR("fext", st->fld.fext, n3), CKPT_ARR("fext_n", st->fld.fext_n, n3),
+      CKPT_ARR("frel", st->fld.frel, n3), CKPT_ARR("cg_rold", st->cg.rold, n3),
+      CKPT_ARR("minv", st->fld.minv, nn), CKPT_ARR("mass", st->fld.mass, nn), CKPT_ARR("diag", st->fld.diag, nn),
+      CKPT_ARR("bc", st->fld.bc, nn),
+      CKPT_ARR("sig", st->fld.sig, c6), CKPT_FIN("sig_n", st->fld.sig_n, c6), CKPT_ARR("eig", st->fld.eig, c6),
+      CKPT_ARR("eig_n", st->fld.eig_n, c6), CKPT_ARR("be", st->fld.be, c6), CKPT_ARR("be_n", st->fld.be_n, c6),
+      CKPT_ARR("ep", st->fld.ep, c1), CKPT_FIN("ep_n", st->fld.ep_n, c1), CKPT_ARR("q", st->fld.q, c1),
+      CKPT_ARR("q_n", st->fld.q_n, c1), CKPT_ARR("rho_cell", st->fld.rho_cell, c1),
+      CKPT_VAL("eig_used", &st->fld.eig_used), CKPT_VAL("u_saved", &st->dyn.u_saved),
+      CKPT_VAL("last_residual", &st->qs.last_residual), CKPT_VAL("fref_max", &st->rec.fref_max),
+      CKPT_VAL("energy_scale", &st->dyn.energy_scale), CKPT_VAL("time_s", &st->load.time_s),
+      CKPT_VAL("lambda_n", &st->load.lambda_n), CKPT_VAL("lambda_prev", &st->qs.lambda_prev),
+      CKPT_VAL("release_lambda", &st->load.release_lambda), CKPT_VAL("released", &st->load.released),
+      CKPT_VAL("have_prev_inc", &st->qs.have_prev_inc), CKPT_VAL("prev_eig_only", &st->qs.prev_eig_only),
+      CKPT_ARR("deig_prev", st->fld.deig_prev, c6),
+      CKPT_VAL("strain_per_load", &st->qs.strain_per_load), CKPT_VAL("damping_c", &st->relax.damping_c),
       CKPT_VAL("e_internal", &e->internal), CKPT_VAL("e_elastic", &e->elastic),
       CKPT_VAL("e_plastic", &e->plastic), CKPT_VAL("e_kinetic", &e->kinetic),
       CKPT_VAL("e_hourglass", &e->hourglass), CKPT_VAL("e_viscous", &e->viscous),
       CKPT_VAL("e_external", &e->external), CKPT_VAL("e_balance", &e->balance),
-      CKPT_VAL("dt_s", &st->dt_s), CKPT_VAL("dt_prev_s", &st->dt_prev_s),
-      CKPT_VAL("dt_limit", &st->dt_limit), CKPT_VAL("dt_cell", &st->dt_cell),
-      CKPT_VAL("steps", &st->steps), CKPT_VAL("history_n", &h->n),
-      CKPT_ARR("cg_coarse", st->cg_coarse, (size_t)mech_internal_cg_coarse_size(st->g)),
-      CKPT_VAL("cg_coarse_ok", &st->cg_coarse_ok),
-      CKPT_ARR("pz_f", st->pz_f, n3), CKPT_VAL("pz_fok", &st->pz_fok),
-      CKPT_VAL("pz_amp", &st->pz_amp), CKPT_VAL("pz_hint_prev", &st->pz_hint_prev),
+      CKPT_VAL("dt_s", &st->dyn.dt_s), CKPT_VAL("dt_prev_s", &st->dyn.dt_prev_s),
+      CKPT_VAL("dt_limit", &st->dyn.dt_limit), CKPT_VAL("dt_cell", &st->dyn.dt_cell),
+      CKPT_VAL("steps", &st->dyn.steps), CKPT_VAL("history_n", &h->n),
+      CKPT_ARR("cg_coarse", st->cg.coarse, (size_t)st->cg.coarse_n),
+      CKPT_VAL("cg_coarse_ok", &st->cg.coarse_ok),
+      CKPT_ARR("pz_f", st->cg.pz_f, n3), CKPT_VAL("pz_fok", &st->cg.pz_fok),
+      CKPT_VAL("pz_amp", &st->cg.pz_amp), CKPT_VAL("pz_hint_prev", &st->cg.pz_hint_prev),
   };
   int rc = ckpt_table(io, group, t, sizeof t / sizeof *t);
   if (rc) return rc;

@@ -1,0 +1,136 @@
+/* Mechanics, dynamic mode: central difference with the physical (lumped) masses. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "mech_impl.h"
+
+/* ---- dynamic mode ------------------------------------------------------------------- */
+/* The discrete energy balance is O(1/n) off for the first n steps after a load starts to
+ * change: the trapezoid books no work for a jump of the force while the kinetic energy takes
+ * it at once. So no check within 50 steps (of the rule's length) of the start, of the load's
+ * on_s and of its off_s; a check from the start alone flagged every step load applied after
+ * step 50 as energy growth (balance error = the whole energy), whatever the step. */
+static int energy_grace(const MechState *st, double dt) {
+  if (st->dyn.steps <= 50) return 1;
+  const MechLoad *L = &st->p.load;
+  const double t = st->load.time_s, w = 50 * dt;
+  return (t >= L->on_s && t < L->on_s + w) || (t >= L->off_s && t < L->off_s + w);
+}
+
+int mech_dynamic_run(MechState *st, double t_end, MechSolveInfo *info) {
+  const ptrdiff_t ns = st->ns, nn = st->nnode;
+  const MechLoad *L = &st->p.load;
+  const double top = L->end_displacement_m;
+  MechHexArgs a;
+  MechHexSums hs;
+  long steps = 0;
+  if (st->dyn.steps == 0) {  /* start from rest: forces and element limits at t0 */
+    for (ptrdiff_t n = 0; n < nn; n++) st->fld.minv[n] = 1.0 / st->fld.mass[n];
+    st->fld.eig_used |= mech_eig_nonzero(st);
+    mech_hex_args(st, &a, MECH_K_DT);
+    a.bv_lin = st->p.bv_lin;  /* limit with the bulk-viscosity factor from the first step */
+    a.bv_quad = st->p.bv_quad;
+    mech_hex8_forces(&a, &hs);
+    st->dyn.dt_limit = hs.dt_min;
+    st->dyn.dt_cell = hs.dt_cell;
+    mech_external_forces(st, mech_load_factor(L, st->load.time_s), st->fld.fext);
+    for (ptrdiff_t b = 0; b < st->fld.nbnd; b++)
+      for (int c = 0; c < 3; c++) {
+        ptrdiff_t i = c * ns + st->fld.bnd[b];
+        st->fld.r[i] += st->fld.fext[i];
+        st->fld.fext_n[i] = st->fld.fext[i];
+        st->fld.r_n[i] = st->fld.r[i];
+      }
+  }
+  MechRelaxArgs ra = {nn, ns, st->fld.minv, st->fld.bc, st->fld.r, NULL, st->fld.v, st->fld.u, st->fld.u_n,
+                      1.0, 0.0, 0.0, 0.0, st->fld.rpart};
+  while (st->load.time_s < t_end * (1 - 1e-12)) {
+    double lim = st->dyn.dt_limit, dt;
+    if (st->p.dt_fixed_s > 0) {
+      dt = st->p.dt_fixed_s;
+      if (dt > lim && !st->p.allow_unstable)
+        return mech_fault_dynamic(st, MECH_FAULT_STEP, st->load.time_s, dt, lim, st->dyn.dt_cell,
+                                  "fixed step above the element stable limit, refused");
+    } else {
+      dt = st->p.dt_safety * lim;
+      if (st->dyn.dt_prev_s > 0) dt = fmin(dt, st->p.dt_growth * st->dyn.dt_prev_s);
+    }
+    if (st->load.time_s + dt > t_end) dt = t_end - st->load.time_s;
+    /* for reports: the step the rule asks for, not one cut to t_end or still growing */
+    const double full = st->p.dt_fixed_s > 0 ? st->p.dt_fixed_s : st->p.dt_safety * lim;
+    ra.beta = st->dyn.dt_prev_s > 0 ? 0.5 * (st->dyn.dt_prev_s + dt) : 0.5 * dt;
+    ra.dt_u = dt;
+    ra.h_mid = 0.5 * st->dyn.dt_prev_s;
+    MechRelaxSums rs;
+    int rc = mech_relax_update(&ra, &rs);
+    st->dyn.u_saved = 1;
+    /* energy balance at step n (integer-step kinetic energy) */
+    st->rec.en.kinetic = rs.ke_mid;
+    double lhs = st->rec.en.internal + st->rec.en.hourglass + st->rec.en.kinetic + st->rec.en.viscous;
+    double err = fabs(st->rec.en.external - lhs);
+    st->dyn.energy_scale = fmax(st->dyn.energy_scale, fmax(fabs(st->rec.en.external), lhs));
+    if (rc != NS_OK || !isfinite(err))
+      return mech_fault_dynamic(st, MECH_FAULT_DIVERGED, st->load.time_s, full, lim, st->dyn.dt_cell,
+                                "NaN/Inf in the nodal update");
+    if (st->dyn.energy_scale > 0 && err > st->p.energy_tol * st->dyn.energy_scale &&
+        !energy_grace(st, full)) {
+      char what[160];
+      snprintf(what, sizeof what, "energy growth: balance error %.3g J = %.3g of the energy "
+               "scale %.3g J (energy_tol %g)", err, err / st->dyn.energy_scale, st->dyn.energy_scale,
+               st->p.energy_tol);
+      return mech_fault_dynamic(st, MECH_FAULT_ENERGY, st->load.time_s, full, lim, st->dyn.dt_cell, what);
+    }
+    st->load.time_s += dt;
+    if (st->load.time_s >= L->off_s && L->stretch && L->release == MECH_RELEASE_FORCE && !st->load.released)
+      mech_release(st);
+    double lam = mech_load_factor(L, st->load.time_s);
+    for (ptrdiff_t b = 0; b < st->fld.nbnd; b++)
+      if (st->fld.bc[st->fld.bnd[b]] & MECH_BC_DRIVEN) st->fld.u[2 * ns + st->fld.bnd[b]] = lam * top;
+    mech_hex_args(st, &a, MECH_K_STATE | MECH_K_ENERGY | MECH_K_DT);
+    a.dt = dt;
+    a.bv_lin = st->p.bv_lin;
+    a.bv_quad = st->p.bv_quad;
+    if (mech_hex8_forces(&a, &hs) != NS_OK)
+      return mech_fault_dynamic(st, MECH_FAULT_INVERTED, st->load.time_s, dt, lim, hs.dt_cell,
+                                "inverted element");
+    mech_external_forces(st, lam, st->fld.fext);
+    for (ptrdiff_t b = 0; b < st->fld.nbnd; b++)
+      for (int c = 0; c < 3; c++) st->fld.r[c * ns + st->fld.bnd[b]] += st->fld.fext[c * ns + st->fld.bnd[b]];
+    /* commit (the sweep already saved u_n) */
+    st->rec.en.internal += hs.w_stress;
+    st->rec.en.plastic += hs.w_plastic;
+    st->rec.en.viscous += hs.w_visc;
+    st->rec.en.hourglass = hs.e_hg;
+    st->rec.en.elastic = hs.e_elastic;
+    st->rec.en.external += mech_boundary_work(st);
+    double *t;
+    t = st->fld.sig, st->fld.sig = st->fld.sig_n, st->fld.sig_n = t;
+    t = st->fld.ep, st->fld.ep = st->fld.ep_n, st->fld.ep_n = t;
+    t = st->fld.q, st->fld.q = st->fld.q_n, st->fld.q_n = t;
+    if (st->p.formulation == MECH_FORM_LOG) t = st->fld.be, st->fld.be = st->fld.be_n, st->fld.be_n = t;
+    if (st->fld.eig_used) memcpy(st->fld.eig_n, st->fld.eig, 6 * st->cs * sizeof(double));
+    for (ptrdiff_t b = 0; b < st->fld.nbnd; b++)
+      for (int c = 0; c < 3; c++) {
+        ptrdiff_t i = c * ns + st->fld.bnd[b];
+        st->fld.fext_n[i] = st->fld.fext[i];
+        st->fld.r_n[i] = st->fld.r[i];
+      }
+    st->load.lambda_n = lam;
+    st->dyn.dt_limit = hs.dt_min;
+    st->dyn.dt_cell = hs.dt_cell;
+    st->dyn.dt_prev_s = dt;
+    st->dyn.dt_s = dt;
+    st->dyn.steps++;
+    steps++;
+    if (st->p.history_stride > 0 && st->dyn.steps % st->p.history_stride == 0)
+      mech_history_append(st, st->load.time_s, (double)st->dyn.steps);
+  }
+  /* hand u_n back consistent with u for later quasi-static use */
+  memcpy(st->fld.u_n, st->fld.u, 3 * ns * sizeof(double));
+  if (info) {
+    info->iterations = steps;
+    info->status = NS_OK;
+  }
+  return NS_OK;
+}
