@@ -333,8 +333,8 @@ static void test_step_covers_exactly_t_to_t1(void **st) {
   const char *s25[] = {"bundle.rows=1", "bundle.cols=1", "stimulus.fibre=1", "stimulus.start_ms=0",
                        "scene.t_end_ms=1", "numerics.dt_us=2.5"};
   NsError err = {{0}};
-  Scene sa, sb;
-  Geometry ga, gb;
+  Scene sa, sb, sc;
+  Geometry ga, gb, gc;
   Elec *a = elec_of(s5, 6, &sa, &ga, &err), *b = elec_of(s25, 6, &sb, &gb, &err);
   NsTimers tm = {0};
   const ptrdiff_t np = ga.patches.n;
@@ -352,13 +352,13 @@ static void test_step_covers_exactly_t_to_t1(void **st) {
   free(v0);
   /* and a step that is dt up to round-off is the module's own dt step */
   if (elec_step(a, 0.0025, 0.0025 + 0.005 * (1 + 1e-12), &tm, &err)) fail_msg("%s", err.msg);
-  Elec *c = elec_of(s5, 6, &sa, &ga, &err);
+  Elec *c = elec_of(s5, 6, &sc, &gc, &err);
   if (elec_step(c, 0.0, 0.0025, &tm, &err) || elec_step(c, 0.0025, 0.0075, &tm, &err))
     fail_msg("%s", err.msg);
   assert_memory_equal(elec_patch_voltage(a), elec_patch_voltage(c), (size_t)np * sizeof(double));
   assert_int_equal(elec_step(c, 0.0075, 0.0075, &tm, &err), NS_ERR_INPUT); /* not forward */
   elec_destroy(a), elec_destroy(b), elec_destroy(c);
-  geometry_destroy(&ga), geometry_destroy(&gb);
+  geometry_destroy(&ga), geometry_destroy(&gb), geometry_destroy(&gc);
 }
 
 /* A scene whose t_end_ms is not a multiple of the step (1 ms at 3 us: 333 steps and a clipped
