@@ -126,6 +126,34 @@ static int node_membrane(const Elec *e, double **cm_node, double **area_node) {
   return NS_OK;
 }
 
+/* Probe buffers, spike detectors and CV probes, part of elec_create. */
+static int elec_setup_probes(Elec *e, const Scene *s) {
+  int nf = e->g->bundle.nfibre;
+  e->nprobe = s->output.probe_fibres.n ? s->output.probe_fibres.n : nf;
+  e->probe_fibre = calloc((size_t)e->nprobe, sizeof(int));
+  e->probe_node = calloc((size_t)e->nprobe, sizeof(int));
+  e->cap = (int)(s->scene.t_end_ms / s->output.probe_interval_ms) + 3;
+  e->samples = calloc((size_t)e->nprobe * NQ * e->cap, sizeof(double));
+  e->v_prev = calloc((size_t)e->nprobe, sizeof(double));
+  e->spk = calloc((size_t)e->nprobe, sizeof *e->spk);
+  e->spike_times = calloc((size_t)e->nprobe * SPIKE_CAP, sizeof(double));
+  e->cv = calloc((size_t)nf, sizeof *e->cv);
+  e->vprof = ns_alloc_double((ptrdiff_t)nf * e->nz * e->cap);
+  if (!e->vprof || !e->probe_fibre || !e->probe_node || !e->samples || !e->v_prev || !e->spk ||
+      !e->spike_times || !e->cv)
+    return NS_ERR_MEMORY;
+  int k = (int)(s->output.probe_z_fraction * e->nz);
+  if (k >= e->nz) k = e->nz - 1;
+  for (int i = 0; i < e->nprobe; i++) {
+    e->probe_fibre[i] = s->output.probe_fibres.n ? (int)s->output.probe_fibres.v[i] - 1 : i;
+    e->probe_node[i] = k;
+    membrane_spike_init(&e->spk[i], e->spike_times + (ptrdiff_t)i * SPIKE_CAP, SPIKE_CAP);
+    e->v_prev[i] = e->v[e->probe_fibre[i] * e->cable.ld + k];
+  }
+  for (int f = 0; f < nf; f++) cable_cv_probe_init(&e->cv[f], &e->cable, f, 0.0, 0.25, 0.75);
+  return NS_OK;
+}
+
 int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
   Elec *e = calloc(1, sizeof *e);
   *out = e;

@@ -47,5 +47,3 @@ int elec_patch_parameters(Elec *e, const Scene *s, NsError *err);
 int elec_cable_from_geometry(Cable *c, const Scene *s, const Geometry *g, const double *cm_node,
                              const double *area_node, NsError *err);
 int elec_setup_stimulus(Elec *e, const Scene *s, NsError *err);
-/* elec_observe.c: probe buffers, spike detectors and CV probes. */
-int elec_setup_probes(Elec *e, const Scene *s);

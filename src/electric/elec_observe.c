@@ -1,6 +1,6 @@
 /* The electrical module's observations: probe samples (V, gates, threshold, reversal
  * potentials), spike onsets, conduction velocity, slice profiles, their outputs (/probes,
- * /spikes, /fields V_mV), the summary columns and the start-up report. */
+ * /spikes, /fields V_mV) and the summary columns. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -14,33 +14,6 @@ static const char *QUNIT[NQ] = {"ms", "mV", "1", "1", "1", "mV", "mV", "mV"};
 ElecProfile elec_profile(const Elec *e) {
   ElecProfile p = {e->vprof, e->samples, e->nsamp, e->cap, e->nz};
   return p;
-}
-
-int elec_setup_probes(Elec *e, const Scene *s) {
-  int nf = e->g->bundle.nfibre;
-  e->nprobe = s->output.probe_fibres.n ? s->output.probe_fibres.n : nf;
-  e->probe_fibre = calloc((size_t)e->nprobe, sizeof(int));
-  e->probe_node = calloc((size_t)e->nprobe, sizeof(int));
-  e->cap = (int)(s->scene.t_end_ms / s->output.probe_interval_ms) + 3;
-  e->samples = calloc((size_t)e->nprobe * NQ * e->cap, sizeof(double));
-  e->v_prev = calloc((size_t)e->nprobe, sizeof(double));
-  e->spk = calloc((size_t)e->nprobe, sizeof *e->spk);
-  e->spike_times = calloc((size_t)e->nprobe * SPIKE_CAP, sizeof(double));
-  e->cv = calloc((size_t)nf, sizeof *e->cv);
-  e->vprof = ns_alloc_double((ptrdiff_t)nf * e->nz * e->cap);
-  if (!e->vprof || !e->probe_fibre || !e->probe_node || !e->samples || !e->v_prev || !e->spk ||
-      !e->spike_times || !e->cv)
-    return NS_ERR_MEMORY;
-  int k = (int)(s->output.probe_z_fraction * e->nz);
-  if (k >= e->nz) k = e->nz - 1;
-  for (int i = 0; i < e->nprobe; i++) {
-    e->probe_fibre[i] = s->output.probe_fibres.n ? (int)s->output.probe_fibres.v[i] - 1 : i;
-    e->probe_node[i] = k;
-    membrane_spike_init(&e->spk[i], e->spike_times + (ptrdiff_t)i * SPIKE_CAP, SPIKE_CAP);
-    e->v_prev[i] = e->v[e->probe_fibre[i] * e->cable.ld + k];
-  }
-  for (int f = 0; f < nf; f++) cable_cv_probe_init(&e->cv[f], &e->cable, f, 0.0, 0.25, 0.75);
-  return NS_OK;
 }
 
 void elec_observe(Elec *e, double t, int record) {
@@ -158,66 +131,4 @@ void elec_summary(const Elec *e, const Scene *s, NsSummary *sum) {
     int ok = cable_cv_probe_result(p, &cv) && fabs(p->t_cross[1] - p->t_cross[0]) >= 2 * e->dt;
     c[7][f] = ok ? fabs(cv) : NAN;
   }
-}
-
-/* Report names by enum value (switches: no table tied to the enum's order). */
-static const char *method_name(CableMethod m, int stages) {
-  switch (m) {
-    case CABLE_AUTO: return stages > 1 ? "RKL2 super-steps" : "explicit step";
-    case CABLE_EXPLICIT: return "explicit step (refused above the limit)";
-    case CABLE_RKL2: return "RKL2 super-steps";
-    case CABLE_IMPLICIT: return "backward Euler (implicit)";
-    case CABLE_CN: return "Crank-Nicolson (implicit)";
-    case CABLE_TRBDF2: return "TR-BDF2 (implicit, L-stable, 2 solves per step)";
-  }
-  return "?";
-}
-
-static const char *gate_name(MembraneGates g) {
-  switch (g) {
-    case MEMBRANE_GATES_RL: return "Rush-Larsen";
-    case MEMBRANE_GATES_FE: return "forward Euler";
-    case MEMBRANE_GATES_RL2: return "Strang RL2";
-  }
-  return "?";
-}
-
-void elec_describe(FILE *out, const Scene *s, const Geometry *g) {
-  Elec *e = NULL;
-  NsError err = {{0}};
-  if (elec_check(s, g, &err) || elec_create(&e, s, g, &err)) {
-    fprintf(out, "electrical: cannot set up: %s\n", err.msg);
-    elec_destroy(e);
-    return;
-  }
-  const Cable *c = &e->cable;
-  double dt = e->dt, gmax = s->membrane.gNa_mS_cm2 + s->membrane.gK_mS_cm2 + s->membrane.gL_mS_cm2;
-  double dt_mem = 2 * s->membrane.cm_uF_cm2 / gmax; /* explicit-in-I bound, all channels open */
-  const CableMethod method = e->method;
-  int stages = cable_method_implicit(method) || (method == CABLE_AUTO && dt <= c->dt_expl) ||
-                       method == CABLE_EXPLICIT
-                   ? 1 : cable_rkl2_stages(dt, c->dt_expl);
-  if (stages > 1 && s->cable.rkl2_stages > stages) stages = s->cable.rkl2_stages;
-  long steps = (long)ceil(s->scene.t_end_ms / dt - 1e-9);
-  double nodes = (double)c->nf * c->n;
-  fprintf(out, "electrical: %td membrane patches, %d cables x %d nodes, gates %s%s\n",
-          g->patches.n, c->nf, c->n, gate_name(e->scheme),
-          e->fast ? " (fast kernel)" : "");
-  fprintf(out, "  membrane step dt = %.6g ms; C/g limit with every channel open 2C/(gNa+gK+gL) "
-          "= %.4g ms%s\n", dt, dt_mem,
-          dt > dt_mem && !e->linearized ? "  (WARNING: dt above it; V may oscillate)" : "");
-  fprintf(out, "  cable explicit limit %.4g ms (at fibre #%d slice %d); %s%s\n", c->dt_expl,
-          c->crit_fibre + 1, c->crit_node, method_name(method, stages),
-          method == CABLE_EXPLICIT && dt > c->dt_expl ? ": dt is above the limit, the run is refused" : "");
-  if (e->linearized)
-    fprintf(out, "  ionic current linearised in the %s solve (G = dI/dV on the diagonal)%s\n",
-            method == CABLE_CN ? "Crank-Nicolson" : method == CABLE_TRBDF2 ? "TR-BDF2" : "backward-Euler",
-            method != CABLE_IMPLICIT && e->scheme != MEMBRANE_GATES_FE
-                ? ": second order (staggered gates)" : ": first order");
-  if (stages > 1)
-    fprintf(out, "  RKL2: %d stages per membrane step (bound dt_expl (s^2+s-2)/4 = %.4g ms)\n",
-            stages, c->dt_expl * (stages * (double)stages + stages - 2) / 4);
-  fprintf(out, "  cost: %ld steps, %.3g patch-steps, %.3g cable node-stage updates\n", steps,
-          (double)steps * g->patches.n, (double)steps * stages * nodes);
-  elec_destroy(e);
 }

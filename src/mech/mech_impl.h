@@ -3,7 +3,7 @@
  * (each says why at its top).
  *
  * Files, lowest layer first; a file calls only files above it in this list, never below, so
- * the file-level call graph is acyclic (tools/check_mech_calls.sh checks it from the objects):
+ * the file-level call graph is acyclic (tools/check_module_calls.py checks it from the objects):
  *   params.c     defaults and materials (the scene schema's values, src/scene_keys.c)
  *   loads.c      load factor, external (follower, release) forces, boundary work, the release,
  *                the force scale of the convergence tests

@@ -1,20 +1,21 @@
 #!/usr/bin/env bash
-# The mechanics module's file-level call graph (tools/check_mech_calls.py, nm over
-# BUILD/src/mech/*.o) is acyclic on this tree, and the check fails on two objects calling each
+# The file-level call graphs of the mechanics and the electrical module
+# (tools/check_module_calls.py, nm over BUILD/src/{mech,electric}/*.o) are acyclic on this
+# tree, and the check fails on two objects calling each
 # other, naming the cycle.
-# usage: tests/cli_mech_calls.sh BUILD/nervesim
+# usage: tests/cli_module_calls.sh BUILD/nervesim
 set -u
 BIN=$1
 BUILD=$(cd "$(dirname "$BIN")" && pwd)
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 PY=${PYTHON:-/usr/bin/python3}
-CHECK="$ROOT/tools/check_mech_calls.py"
+CHECK="$ROOT/tools/check_module_calls.py"
 pass=0; fail=0
 ok() { echo "ok   $1"; pass=$((pass + 1)); }
 no() { echo "FAIL $1"; fail=$((fail + 1)); }
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 
-if out=$("$PY" "$CHECK" "$BUILD" 2>&1); then ok "mechanics call graph acyclic: $out"; else no "call graph: $out"; fi
+if out=$("$PY" "$CHECK" "$BUILD" 2>&1); then ok "module call graphs acyclic: $(tr '\n' ' ' <<<"$out")"; else no "call graph: $out"; fi
 
 # two tiny objects that call each other form a cycle the check must report
 printf '%s\n' 'int pong(int);' 'int ping(int n) { return n ? pong(n - 1) : 0; }' >"$tmp/ping.c"

@@ -1,11 +1,12 @@
-#!/usr/bin/env python3
-"""The file-level call graph of the mechanics module is acyclic.
+#!/usr/bin/python3
+"""The file-level call graph of each module is acyclic.
 
-Reads the objects of src/mech/ (default BUILD/src/mech/*.o) with nm: an object that has an
+Reads the objects of one module (default: each of BUILD/src/mech/*.o and BUILD/src/electric/*.o
+in turn) with nm: an object that has an
 undefined symbol (U) which another object of the set defines (T, D, R or B: functions and
 data such as the solver tables) depends on it. A cycle in that graph (two files calling each
 other, directly or around a loop) fails the check and is printed file by file.
-usage: tools/check_mech_calls.py [BUILD_DIR | OBJECT...]   (exit 1 on a cycle, 2 on bad input)
+usage: tools/check_module_calls.py [BUILD_DIR | OBJECT...]   (exit 1 on a cycle, 2 on bad input)
 """
 import glob
 import os
@@ -49,14 +50,23 @@ def find_cycle(graph):
     return None
 
 
+MODULES = ("mech", "electric")
+
+
 def main(argv):
     args = argv[1:] or ["build"]
     if len(args) == 1 and os.path.isdir(args[0]):
-        objs = sorted(glob.glob(os.path.join(args[0], "src", "mech", "*.o")))
-    else:
-        objs = args
+        rc = 0
+        for m in MODULES:
+            objs = sorted(glob.glob(os.path.join(args[0], "src", m, "*.o")))
+            rc = max(rc, check(m, objs))
+        return rc
+    return check("objects", args)
+
+
+def check(label, objs):
     if not objs:
-        print("mech calls: no objects (build first)")
+        print(f"{label} calls: no objects (build first)")
         return 2
     syms = {os.path.basename(o)[:-2]: symbols(o) for o in objs}
     owner = {}
@@ -70,7 +80,7 @@ def main(argv):
                 graph[name].add(owner[s])
     cyc = find_cycle(graph)
     if cyc:
-        print("mech calls: cycle: " + " -> ".join(cyc))
+        print(f"{label} calls: cycle: " + " -> ".join(cyc))
         for a, b in zip(cyc, cyc[1:]):
             via = sorted(s for s in syms[a][1] if owner.get(s) == b)
             print(f"  {a} calls {b}: {', '.join(via)}")
@@ -87,7 +97,7 @@ def main(argv):
     for n in sorted(graph):
         visit(n)
     edges = sum(len(v) for v in graph.values())
-    print(f"mech calls: ok, acyclic ({len(objs)} objects, {edges} file-level calls)")
+    print(f"{label} calls: ok, acyclic ({len(objs)} objects, {edges} file-level calls)")
     print("  layers, lowest first: " + " ".join(order))
     return 0
 
