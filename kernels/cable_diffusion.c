@@ -39,7 +39,7 @@ static inline void load_row(const CableOp *op, const double *restrict yrow, int 
 
 /* Ephaptic face sums S[q] = sum_f g_f (V_f,right - V_f,left) over faces k0 .. k1 of a block.
  * With the shared extracellular line the axial current of fibre f through a face is
- * g_f (dV_f - alpha S), alpha = 1/(g_e + sum_f g_f): derivation in src/cable.c. */
+ * g_f (dV_f - alpha S), alpha = 1/(g_e + sum_f g_f): derivation in src/electric/cable.c. */
 static void eph_face_sums(const CableOp *op, const double *restrict y, int b, int k0, int k1,
                           const double *restrict halo, double *restrict vl,
                           double *restrict S) {

@@ -1,4 +1,4 @@
-/* Grid-transfer kernels of the mechanics multigrid (src/mech_mg.c), one axis at a time.
+/* Grid-transfer kernels of the mechanics multigrid (src/mech/qs_fas.c, qs_fas_setup.c), one axis at a time.
  *
  * The prolongation P is trilinear interpolation in physical coordinates, i.e. the tensor product
  * of three 1-D linear interpolations; the restriction is its transpose (full weighting,

@@ -1,4 +1,4 @@
-/* The coupling between the electrical module and the solid (DESIGN §2, physics.md d2), both
+/* The coupling between the electrical module and the solid (docs/design.md §2, docs/model.md d2), both
  * ways when both run: the piezo eigenstrain (membrane thinning with V) goes to the solid when
  * some patch's V moved piezo_tol_mV since the last piezo equilibrium; the solid's patch
  * strains go to the membrane after every solve. The coupling owns its exchange buffers and

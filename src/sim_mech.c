@@ -406,7 +406,7 @@ void mechs_summary(const Mechs *m, NsSummary *sum) {
   if (!fl) return;
   for (int f = 0; f < m->g->bundle.nfibre && f < sum->nrow; f++) {
     pe[f] = m->max_pe[f], et[f] = m->max_etot[f];
-    fl[f] = m->max_etot[f] > 0.65; /* axotomy level (Smith 1999, physics.md f 15) */
+    fl[f] = m->max_etot[f] > 0.65; /* axotomy level (Smith 1999, docs/model.md f 15) */
   }
 }
 
@@ -419,7 +419,7 @@ void mechs_describe(FILE *f, const Scene *s, const Geometry *g) {
     return;
   }
   MechStepReport rep;
-  /* cost at the measured ~17 ns per element-sweep on 2 threads (perf/bench_mech) */
+  /* cost at the measured ~17 ns per element-sweep on 2 threads (perf/bench/bench_mech.c) */
   if (mech_stable_step_report(m->st, s->scene.t_end_ms * 1e-3, 17.0, &rep) == NS_OK) {
     MechCounts n;
     mech_counts(m->st, &n);

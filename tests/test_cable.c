@@ -1,7 +1,7 @@
 /* Cable numerics: eigenmode decay, Gaussian spreading (spatial order), RKL2, backward Euler
  * and Crank-Nicolson temporal order against the matrix exponential, stability limit refusal,
  * unconditional stability of the implicit steps, charge conservation on a graded
- * two-material cable, point-injection input resistance. Squid values: physics.md (c), (f) 8. */
+ * two-material cable, point-injection input resistance. Squid values: docs/model.md (c), (f) 8. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>

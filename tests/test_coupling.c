@@ -44,7 +44,7 @@ static void test_piezo_volume_integral(void **st) {
     double *eig = calloc(6 * nc, sizeof(double));
     double expect = 0, wmax = 0;
     for (ptrdiff_t p = 0; p < np; p++) {
-      Vr[p] = -65, V[p] = 35; /* +100 mV: 1 nm thinner (physics.md f 13) */
+      Vr[p] = -65, V[p] = 35; /* +100 mV: 1 nm thinner (docs/model.md f 13) */
       w[p] = myel ? g.patches.node_fraction[p] : 1.0;
       expect += -1e-9 * w[p] * g.patches.area[p];
       if (w[p] > wmax) wmax = w[p];

@@ -25,7 +25,7 @@ static void test_default_bundle_fibre3_fires_alone(void **st) {
   assert_true(col(&r, "peak_V_mV", 3) > 20);
   assert_true(col(&r, "peak_t_ms", 3) > 20 && col(&r, "peak_t_ms", 3) < 23);
   for (int f = 1; f <= 4; f++) {
-    /* HH rest -64.996 mV (physics.md f 1); grounded ECM: fibres 1, 2, 4 stay there. */
+    /* HH rest -64.996 mV (docs/model.md f 1); grounded ECM: fibres 1, 2, 4 stay there. */
     assert_close(col(&r, "baseline_pre_mV", f), -64.996, 0.01);
     if (f != 3) {
       assert_close(col(&r, "spikes", f), 0, 0);
@@ -35,7 +35,7 @@ static void test_default_bundle_fibre3_fires_alone(void **st) {
   summary_free(&r.sum);
 }
 
-/* HH squid axon at 18.5 C: 18.733 m/s at dx = 50 um, 18.730 at 100 um (physics.md f 5b). The
+/* HH squid axon at 18.5 C: 18.733 m/s at dx = 50 um, 18.730 at 100 um (docs/model.md f 5b). The
  * check run uses a 4 cm cable at dx = 100 um and dt = 2 us; the time-step error of the
  * first-order splitting is below 0.3 % there (measured: 18.775 at 50 um, 2 us). */
 static void test_squid_velocity(void **st) {
@@ -77,7 +77,7 @@ static void test_sqrt_d_scaling(void **st) {
 /* A prescribed strain lowers E_Na and E_K with E_L fixed: the rest moves to the zero of the
  * strained I-V curve, computed here independently by bisection on the HH steady-state current. */
 static double hh_steady_current(double V, double ENa, double EK, double LS) {
-  double W = V + LS; /* Na gates see V + LS_Na (physics.md d1) */
+  double W = V + LS; /* Na gates see V + LS_Na (docs/model.md d1) */
   double am = fabs(W + 40) < 1e-9 ? 1.0 : 0.1 * (W + 40) / (1 - exp(-(W + 40) / 10));
   double bm = 4 * exp(-(W + 65) / 18), ah = 0.07 * exp(-(W + 65) / 20);
   double bh = 1 / (1 + exp(-(W + 35) / 10));

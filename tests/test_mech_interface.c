@@ -1,8 +1,8 @@
-/* Interface-membrane verification (DESIGN §2; tracker issue 5 item 6, issue 6 item 4).
+/* Interface-membrane verification (docs/design.md §2; tracker issue 5 item 6, issue 6 item 4).
  *
  * A planar slab along x, ECM | 3 nm membrane | ICM, one material (the membrane is "a thin layer
- * of the same material", DESIGN §2), purely elastic, 1 GPa. The membrane thins by 1 nm (+100 mV
- * at 1 nm per 100 mV, physics.md d2), through the thickness only.
+ * of the same material", docs/design.md §2), purely elastic, 1 GPa. The membrane thins by 1 nm (+100 mV
+ * at 1 nm per 100 mV, docs/model.md d2), through the thickness only.
  * - Fine reference: a graded x grid that resolves the layer (4 cells across it, 8 in the
  *   verify-only convergence check, geometric growth to 25 nm bulk cells); the eigenstrain sits
  *   in the layer cells only.

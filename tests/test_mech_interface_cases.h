@@ -23,7 +23,7 @@ static int verify(void) { return getenv("NS_VERIFY") != NULL; }
 #define PM_GA 0.65e-6   /* graded zone [GA, GB] around the layer; comparison planes lie outside */
 #define PM_GB 0.80e-6
 #define PM_XL 0.60e-6   /* a coarse node of every h in the ECM bulk (closed-form check) */
-#define PM_KAPPA 0.01   /* nm/mV (physics.md d2) */
+#define PM_KAPPA 0.01   /* nm/mV (docs/model.md d2) */
 #define PM_A 0.75e-6    /* PM_STRIP: active membrane for y < A */
 #define PM_MAXX 256
 #define PM_MAXY 32

@@ -1,4 +1,4 @@
-/* Mechanics multigrid (FAS, src/mech_mg.c), opt-in: transfers and hierarchy on odd counts, the
+/* Mechanics multigrid (FAS, src/mech/qs_fas.c), opt-in: transfers and hierarchy on odd counts, the
  * FAS solve converges by itself (no fallback) and agrees with plain relaxation, the assembled
  * tangent stencil matches the force kernel, and the V-cycles per solve do not grow with the grid
  * (fine-grid force evaluations = sweeps; V-cycles of 8+8 sweeps). */

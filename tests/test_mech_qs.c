@@ -161,7 +161,7 @@ static void test_iteration_growth(void **s) {
     MechStepReport rep;
     mech_stable_step_report(f.st, 0.14, 1.0, &rep);
     it[q] = si.iterations;
-    printf("  grid %dx%dx%d: %ld sweeps per solve; DESIGN 2 estimate %.0f (ratio %.2f)\n",
+    printf("  grid %dx%dx%d: %ld sweeps per solve; docs/design.md §2 estimate %.0f (ratio %.2f)\n",
            nz[q] / 4, nz[q] / 4, nz[q], it[q], rep.qs_est_iterations, it[q] / rep.qs_est_iterations);
     unmake(&f);
   }

@@ -1,5 +1,5 @@
 /* Membrane kernels: voltage clamp vs the analytic gate solution, removable singularities,
- * gate bounds, problem counting, CLS bit-identity, strain law (physics.md f item 11), fast vs
+ * gate bounds, problem counting, CLS bit-identity, strain law (docs/model.md f item 11), fast vs
  * strict agreement, G = dI/dV against finite differences. Textbook HH rates are re-implemented here, independently of the kernel. */
 #include <float.h>
 #include <math.h>
@@ -15,7 +15,7 @@
 /* Tests the module's internals: the private header gives struct MembraneState (its I and G arrays) and membrane_state_init/fini. */
 #include "../src/electric/membrane_impl.h"
 
-/* Textbook rates (physics.md c) in long double; expm1l keeps the singular points exact. */
+/* Textbook rates (docs/model.md c) in long double; expm1l keeps the singular points exact. */
 static long double xexp(long double x) { return x == 0 ? 1.0L : x / -expm1l(-x); }
 static void ref_rates(double V, long double r[6]) {
   long double v = V;
@@ -200,14 +200,14 @@ static void test_cls_bit_identical(void **st) {
   assert_true(mx > 30.0);
 }
 
-/* physics.md (f) item 11: NEURITE stretch example; and the kernel applies the law. */
+/* docs/model.md (f) item 11: NEURITE stretch example; and the kernel applies the law. */
 static void test_strain_law(void **st) {
   (void)st;
   MembraneParams p = params();
   p.E_Na0_mV = 49.5, p.E_K0_mV = -77.5, p.eps_max = 0.1;
   double es = membrane_areal_strain(0.11195694);
   assert_true(fabs(es - (sqrt(1.11195694) - 1.0)) < 1e-16);
-  assert_true(fabs(es - 0.05452) < 5e-5); /* physics.md prints 0.05452; exact is 0.054494 */
+  assert_true(fabs(es - 0.05452) < 5e-5); /* docs/model.md prints 0.05452; exact is 0.054494 */
   MembraneStrainEffect e = membrane_strain_law(&p, es, 0.0);
   assert_true(fabs(e.damage - 0.297) < 5e-4);
   assert_true(fabs(e.E_Na_mV - 34.8) < 0.05);

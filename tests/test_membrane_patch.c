@@ -1,5 +1,5 @@
 /* Single isolated patch: resting potential, AP peak, convergence order of the three schemes
- * against a tight GSL reference (rk8pd, 1e-10), physics.md (f) items 1-4 and 14, strained
+ * against a tight GSL reference (rk8pd, 1e-10), docs/model.md (f) items 1-4 and 14, strained
  * rest stability, threshold, spike detection, capacitance and charge conservation. */
 #include <float.h>
 #include <math.h>
@@ -162,7 +162,7 @@ static void test_peaks(void **st) {
   }
 }
 
-/* Threshold of a pulse by bisection on "peak > 0 mV" (physics.md f items 3, 4). */
+/* Threshold of a pulse by bisection on "peak > 0 mV" (docs/model.md f items 3, 4). */
 static double peak_gsl(const MembraneParams *p, MembranePatch pt, double amp, double dur) {
   static double V[12501];
   ref_solve(p, pt, amp, dur, 0.002, 12500, V);

@@ -1,7 +1,7 @@
 /* nervesim cable: one intracellular node per grid z-slice per fibre, axial diffusion of the
  * transmembrane potential, explicit, RKL2 super-time-stepping, or implicit (backward Euler,
  * Crank-Nicolson) steps, optional ephaptic coupling
- * through a shared extracellular line (N+1 cable bundle). DESIGN §2-§3; physics.md (c), (e).
+ * through a shared extracellular line (N+1 cable bundle). docs/design.md §2-§3; docs/model.md (c), (e).
  *
  * Units (HH "electrophysiology" units, consistent without factors):
  *   V mV, t ms, length cm, area cm^2, C uF, g mS, I uA (uF mV/ms = mS mV = uA), charge nC.
@@ -58,7 +58,7 @@ typedef struct {
   const double *radius_um;   /* fibre radius per node (um) */
   double radius_default_um;
   const double *ri_ohm_cm;   /* axoplasm resistivity per node */
-  double ri_default_ohm_cm;  /* 35.4 Ohm cm, HH squid (physics.md c) */
+  double ri_default_ohm_cm;  /* 35.4 Ohm cm, HH squid (docs/model.md c) */
   const double *area_cm2;    /* membrane area per node (sum of the slice's patches) */
                              /* NULL: lateral cylinder 2 pi a hz */
   const double *cm_uF_cm2;   /* capacitance per area per node (node vs internode) */
@@ -139,7 +139,7 @@ double cable_charge(const Cable *c, const double *v, int fibre);
 /* Ephaptic extracellular potential phi_e (mV, n values; phi_e = 0 at node 0) from V. */
 void cable_phi_e(const Cable *c, const double *v, double *phi_e);
 
-/* ---- stimulus (src/electric/cable_stim.c), physics.md (e) ------------------------------------- */
+/* ---- stimulus (src/electric/cable_stim.c), docs/model.md (e) ------------------------------------- */
 #define CABLE_MAX_PULSES 16
 typedef enum { CABLE_STIM_GAUSSIAN = 0, CABLE_STIM_POINT = 1 } CableStimKind;
 typedef struct { double start_ms, duration_ms; } CablePulse;

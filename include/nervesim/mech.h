@@ -14,7 +14,7 @@
  * - J2 radial return against a tabulated piecewise-linear hardening curve sigma_y(ep), walked
  *   segment by segment in closed form (no Newton loop), flat after the last point.
  *
- * Hardening tables (physics.md (b), (g)2):
+ * Hardening tables (docs/model.md (b), (g)2):
  * - default, "Abaqus" reading: pairs (true stress, equivalent plastic strain):
  *   {(0.21 GPa, 0), (0.65 GPa, 0.65)} -> H = 0.677 GPa, elasto-plastic tangent E H/(E+H) = 0.404 GPa.
  * - "literal" reading: the seed's pairs are (total strain, stress) (0.21, 0.21 GPa),
@@ -226,7 +226,7 @@ typedef struct {
   double qs_gershgorin_ratio; /* max_i (dt^2/4) sum_j|K_ij| / m_i, must be <= 1 */
   double cd_over_cbar;
   double cells_along_load;    /* L/h: cells along z */
-  double qs_est_iterations;   /* (c_d/c_bar) (L/h) ln(1/tol) per solve (DESIGN 2) */
+  double qs_est_iterations;   /* (c_d/c_bar) (L/h) ln(1/tol) per solve (docs/design.md §2) */
   double est_steps;           /* dynamic: steps to t_end */
   double est_cost_s;          /* at ns_per_cell_step */
   double ns_per_cell_step;

@@ -1,11 +1,11 @@
 /* nervesim membrane: Hodgkin–Huxley patches with strain-dependent channels, coupled
  * left-shift (CLS) of Na channels, voltage-dependent capacitance and the Platkiewicz–Brette
- * threshold. physics.md (c), (d1), (d3), (e).
+ * threshold. docs/model.md (c), (d1), (d3), (e).
  *
  * Units (HH units throughout the membrane): V mV, t ms, g mS/cm^2, C uF/cm^2,
  * I uA/cm^2 (outward positive), charge q in nC/cm^2 (= uF/cm^2 x mV).
  *
- * Strain measure (physics.md d1, g4): the kernels take, per patch, two strains already in the
+ * Strain measure (docs/model.md d1, g4): the kernels take, per patch, two strains already in the
  * law's measure eps_s (dimensionless, >= 0 means stretched membrane):
  *   eps_total   the membrane strain now (the caller's choice of measure: the areal strain
  *               sqrt(1+eps_axial)-1 of an incompressible cylinder, membrane_areal_strain(), as
@@ -32,7 +32,7 @@ typedef enum { MEMBRANE_UNMYELINATED = 0, MEMBRANE_NODE = 1, MEMBRANE_INTERNODE 
  * module (src/electric/membrane_impl.h). */
 typedef struct MembraneState MembraneState;
 
-/* Myelinated internode: passive axolemma in series with the myelin (physics.md c, NEURITE). */
+/* Myelinated internode: passive axolemma in series with the myelin (docs/model.md c, NEURITE). */
 typedef struct {
   double axon_diameter_um;
   double axolemma_thickness_nm;
@@ -44,7 +44,7 @@ typedef struct {
   double myelin_permittivity_F_m;
 } MembraneMyelin;
 
-/* Spike onset detector per fibre/probe (physics.md e, ModelDB 153660 criterion): an onset is
+/* Spike onset detector per fibre/probe (docs/model.md e, ModelDB 153660 criterion): an onset is
  * counted when armed and V > theta and dV/dt > dVdt_min; it then disarms and re-arms when
  * V falls back below theta. Onset times beyond capacity are counted but not stored. */
 typedef struct {
@@ -105,7 +105,7 @@ int membrane_patch_advance(MembranePatch *pt, const MembraneParams *p, MembraneG
                            double dt_ms, double I_stim_uA_cm2);
 
 /* ---- threshold and spikes (src/electric/membrane.c) ---- */
-/* theta = V_a - k_a ln[gNa h (E_Na - V_a) / (k_a (gL + gK n^4))] (physics.md e); +INFINITY
+/* theta = V_a - k_a ln[gNa h (E_Na - V_a) / (k_a (gL + gK n^4))] (docs/model.md e); +INFINITY
  * when the log argument is <= 0 (no Na drive, e.g. internodes: inexcitable). */
 double membrane_threshold(const MembraneParams *p, double gNa, double gK, double gL, double h,
                           double n, double E_Na_mV);

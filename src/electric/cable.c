@@ -11,7 +11,7 @@
  * The workspace (2 fields grounded; n nf^2 + n nf + nf^2 + 7 nf doubles ephaptic, e.g.
  * 4 x 1e5 nodes: 13 MB) is allocated here, in cable_create.
  *
- * Axial conductance (physics.md c): a slice of length h, radius a, resistivity R_i has the
+ * Axial conductance (docs/model.md c): a slice of length h, radius a, resistivity R_i has the
  * resistance R_i h / (pi a^2); the face between nodes k-1 and k (cell centres) joins the two
  * half-slices in series, 1/g = R_i,k-1 h_k-1 / (2 pi a_k-1^2) + R_i,k h_k / (2 pi a_k^2):
  * the harmonic mean, which keeps the flux continuous where materials or spacings change.
@@ -44,10 +44,10 @@ static const double PI = 3.14159265358979323846;
  * sets every node's from the geometry. */
 void cable_config_default(CableConfig *cfg) {
   memset(cfg, 0, sizeof *cfg);
-  cfg->radius_default_um = 238.0; /* squid, physics.md (f) 5 */
-  cfg->ri_default_ohm_cm = 35.4;  /* HH 1952, physics.md (c) */
+  cfg->radius_default_um = 238.0; /* squid, docs/model.md (f) 5 */
+  cfg->ri_default_ohm_cm = 35.4;  /* HH 1952, docs/model.md (c) */
   cfg->cm_default_uF_cm2 = 1.0;
-  cfg->v_rest_mV = -64.996;       /* clamped ends: HH rest, physics.md (f) 1 */
+  cfg->v_rest_mV = -64.996;       /* clamped ends: HH rest, docs/model.md (f) 1 */
   cfg->end0 = cfg->end1 = CABLE_END_SEALED;
   cfg->rho_e_ohm_cm = 70.0;       /* cable.rho_e_ohm_cm's default (was 35.4, the axoplasm's) */
 }

@@ -1,4 +1,4 @@
-/* Cable stimulus (physics.md e): a Gaussian current density along z on one fibre or a point
+/* Cable stimulus (docs/model.md e): a Gaussian current density along z on one fibre or a point
  * injection into one node, switched by a list of pulses; and the conduction-velocity helper.
  *
  * The Gaussian is averaged over each slice (erf of the slice ends) rather than sampled at the

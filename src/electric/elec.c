@@ -11,7 +11,7 @@
  * secondorder scheme; with implicit (backward Euler) it stays first order (measured: about
  * the explicit current's error, perf/WORKPRECISION.md). Patches of one slice share the
  * slice's V (the cross-section is isopotential: its radial time constant is nanoseconds,
- * DESIGN §2); each keeps its own gates and strain. */
+ * docs/design.md §2); each keeps its own gates and strain. */
 #include <float.h>
 #include <math.h>
 #include <stdio.h>

@@ -13,7 +13,7 @@ static const double NS_PI_ = 3.14159265358979323846;
 /* ---- parameters ------------------------------------------------------------------- */
 void membrane_params_default(MembraneParams *p) {
   memset(p, 0, sizeof *p);
-  p->E_Na0_mV = 50.0;      /* [C ModelDB 144481 propagation.f], physics.md (c) */
+  p->E_Na0_mV = 50.0;      /* [C ModelDB 144481 propagation.f], docs/model.md (c) */
   p->E_K0_mV = -77.0;      /* [C propagation.f] */
   p->E_L_mV = -54.387;     /* HH V_l = -10.613 mV rel. rest [C GENChase hh-dynamics] */
   p->temperature_C = 6.3;  /* HH reference temperature, phi_T = 1 [R] (g7) */
@@ -33,7 +33,7 @@ void membrane_params_update(MembraneParams *p) {
 }
 
 void membrane_myelin_default(MembraneMyelin *my) {
-  /* NEURITE defaults [C ModelDB 168861 src/discretization.cpp], physics.md (c); where a scene
+  /* NEURITE defaults [C ModelDB 168861 src/discretization.cpp], docs/model.md (c); where a scene
    * key sets the field the key's default instead (bundle.membrane_thickness_nm,
    * membrane.cm_uF_cm2, membrane.myelin_lamellae; tests/test_elec_defaults.c). The axon
    * diameter is NEURITE's fibre: the driver sets each fibre's from the geometry. */
@@ -73,7 +73,7 @@ NsStatus membrane_internode_series(const MembraneMyelin *my, double *gL_mS_cm2,
 
 void membrane_patch_defaults(MembraneKind kind, const MembraneMyelin *my, double *gNa,
                              double *gK, double *gL, double *cm) {
-  /* HH squid values [C ModelDB 144481], physics.md (c): unmyelinated fibres and nodes. */
+  /* HH squid values [C ModelDB 144481], docs/model.md (c): unmyelinated fibres and nodes. */
   *gNa = 120.0, *gK = 36.0, *gL = 0.3, *cm = 1.0;
   if (kind == MEMBRANE_INTERNODE) { /* passive, myelin in series (c) */
     MembraneMyelin def;

@@ -193,7 +193,7 @@ void mech_report_print(FILE *f, const MechStepReport *r, MechMode mode) {
   fprintf(f, "  relaxation pseudo step        %.3g (Gershgorin ratio %.3f <= 1)\n", r->qs_pseudo_dt,
           r->qs_gershgorin_ratio);
   fprintf(f, "  c_d/c_bar, cells along z      %.3f, %.0f\n", r->cd_over_cbar, r->cells_along_load);
-  fprintf(f, "  est. sweeps per solve         %.0f  (DESIGN 2: (c_d/c_bar)(L/h)ln(1/tol))\n",
+  fprintf(f, "  est. sweeps per solve         %.0f  (docs/design.md §2: (c_d/c_bar)(L/h)ln(1/tol))\n",
           r->qs_est_iterations);
   if (mode == MECH_DYNAMIC) fprintf(f, "  est. steps to end             %.4g\n", r->est_steps);
   fprintf(f, "  est. cost                     %.3g s at %.0f ns per cell-step\n", r->est_cost_s,
