@@ -8,6 +8,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 #define INI_LINE_LIMIT 199 /* inih's INI_MAX_LINE (200) less the terminator */
 
@@ -78,8 +79,33 @@ static const char *skip_ws(const char *p) {
   return p;
 }
 
+/* Decimal numbers only: strtod also reads hex ("0x2"), "inf" and "nan", which no key documents;
+ * a token of anything but digits, sign, point and exponent is refused before strtod sees it. */
+static int decimal_token(const char *p, const char **end) {
+  const char *q = p;
+  int digits = 0;
+  if (*q == '+' || *q == '-') q++;
+  while (isdigit((unsigned char)*q)) q++, digits++;
+  if (*q == '.') {
+    q++;
+    while (isdigit((unsigned char)*q)) q++, digits++;
+  }
+  if (!digits) return 0;
+  if (*q == 'e' || *q == 'E') {
+    const char *e = q + 1;
+    if (*e == '+' || *e == '-') e++;
+    if (!isdigit((unsigned char)*e)) return 0;
+    while (isdigit((unsigned char)*e)) e++;
+    q = e;
+  }
+  *end = q;
+  return 1;
+}
+
 static int parse_number(const char *text, double *out) {
   char *end;
+  const char *dend;
+  if (!decimal_token(skip_ws(text), &dend) || *skip_ws(dend)) return NS_ERR_INPUT;
   errno = 0;
   double v = strtod(text, &end);
   if (end == text || errno == ERANGE || !isfinite(v)) return NS_ERR_INPUT;
@@ -110,24 +136,52 @@ static int choice_index(const char *choices, const char *value) {
   return -1;
 }
 
+/* A list is items separated by commas; every item is one decimal number, none is empty (a
+ * trailing comma is an empty last item). Continuation lines of a key (k == last) append. */
 static int parse_list(const char *text, NsList *list, int append, const NsKey *k, NsError *err,
-                      const char *where) {
+                      const char *where, int *trailing) {
   if (!append) list->n = 0;
-  const char *p = text;
-  while (*(p = skip_ws(p))) {
-    char *end;
-    errno = 0;
-    double v = strtod(p, &end);
-    if (end == p || errno == ERANGE || !isfinite(v)) {
-      ns_err(err, "%s[%s] %s: '%s' is not a comma-separated list of numbers in %s", where,
-              k->section, k->key, text, k->unit);
+  const char *p = skip_ws(text);
+  if (!*p) return NS_OK; /* an empty value: the empty list */
+  for (int item = 1;; item++) {
+    const char *comma = strchr(p, ',');
+    size_t len = comma ? (size_t)(comma - p) : strlen(p);
+    char tok[256];
+    if (len >= sizeof tok) len = sizeof tok - 1;
+    memcpy(tok, p, len), tok[len] = 0;
+    size_t tl = strlen(tok);
+    while (tl && isspace((unsigned char)tok[tl - 1])) tok[--tl] = 0;
+    const char *t = skip_ws(tok);
+    if (!*t && !comma && item > 1 && trailing && len < sizeof tok - 1) {
+      *trailing = item; /* allowed only if an indented continuation line follows */
+      return NS_OK;
+    }
+    if (!*t) {
+      ns_err(err, "%s[%s] %s: item %d of '%s' is empty (separate numbers by single commas; no "
+              "comma before the first or after the last)", where, k->section, k->key, item, text);
+      return NS_ERR_INPUT;
+    }
+    double v;
+    if (parse_number(t, &v)) {
+      const char *dend;
+      int hex = decimal_token(t, &dend) && (*dend == 'x' || *dend == 'X');
+      if (hex)
+        ns_err(err, "%s[%s] %s: item %d '%s' of '%s' is not a decimal number (hexadecimal is "
+                "not accepted)", where, k->section, k->key, item, t, text);
+      else if (decimal_token(t, &dend) && *skip_ws(dend))
+        ns_err(err, "%s[%s] %s: unexpected '%c' in item %d '%s' of '%s' (separate numbers by "
+                "commas; the unit %s is in the key name)", where, k->section, k->key,
+                *skip_ws(dend), item, t, text, k->unit);
+      else
+        ns_err(err, "%s[%s] %s: item %d '%s' of '%s' is not a finite decimal number in %s",
+                where, k->section, k->key, item, t, text, *k->unit ? k->unit : "no unit");
       return NS_ERR_INPUT;
     }
     if (v < k->min || v > k->max) {
       char r[64];
       range_text(k, r, sizeof r);
-      ns_err(err, "%s[%s] %s: entry %g is out of range; accepted %s %s", where, k->section,
-              k->key, v, r, k->unit);
+      ns_err(err, "%s[%s] %s: entry %g (item %d) is out of range; accepted %s %s", where,
+              k->section, k->key, v, item, r, k->unit);
       return NS_ERR_INPUT;
     }
     if (list->n >= NS_LIST_MAX) {
@@ -135,13 +189,8 @@ static int parse_list(const char *text, NsList *list, int append, const NsKey *k
       return NS_ERR_INPUT;
     }
     list->v[list->n++] = v;
-    p = skip_ws(end);
-    if (*p == ',') p++;
-    else if (*p && !isdigit((unsigned char)*p) && *p != '-' && *p != '+' && *p != '.') {
-      ns_err(err, "%s[%s] %s: unexpected '%c' in list '%s' (separate numbers by commas; the "
-              "unit %s is in the key name)", where, k->section, k->key, *p, text, k->unit);
-      return NS_ERR_INPUT;
-    }
+    if (!comma) break;
+    p = comma + 1;
   }
   return NS_OK;
 }
@@ -155,7 +204,7 @@ static void trim(char *t) {
 
 /* Parse text for key k into s. where = "file:line: " or "--set: ". */
 static int key_assign(Scene *s, const NsKey *k, const char *text, int append, NsError *err,
-                      const char *where) {
+                      const char *where, int *trailing) {
   char r[64];
   range_text(k, r, sizeof r);
   switch (k->type) {
@@ -199,6 +248,12 @@ static int key_assign(Scene *s, const NsKey *k, const char *text, int append, Ns
     return NS_ERR_INPUT;
   }
   case NS_KEY_STRING:
+    if (!*text || *text == '.' || *text == '-') {
+      ns_err(err, "%s[%s] %s = '%s': must be a file stem (it names the output files): not "
+              "empty, not starting with '.' (hidden files) or '-'", where, k->section, k->key,
+              text);
+      return NS_ERR_INPUT;
+    }
     if (strlen(text) >= NS_STR_MAX) {
       ns_err(err, "%s[%s] %s: longer than %d characters", where, k->section, k->key,
               NS_STR_MAX - 1);
@@ -223,7 +278,7 @@ static int key_assign(Scene *s, const NsKey *k, const char *text, int append, Ns
     return NS_OK;
   }
   case NS_KEY_LIST:
-    return parse_list(text, (NsList *)field(s, k), append, k, err, where);
+    return parse_list(text, (NsList *)field(s, k), append, k, err, where, trailing);
   }
   ns_err(err, "%s[%s] %s: key of unknown type %d in the schema", where, k->section, k->key,
          (int)k->type);
@@ -236,7 +291,7 @@ void scene_defaults(Scene *s) {
   const NsKey *k = scene_keys(&n);
   for (size_t i = 0; i < n; i++) {
     NsError e;
-    if (key_assign(s, &k[i], k[i].dflt, 0, &e, "default: ")) {
+    if (key_assign(s, &k[i], k[i].dflt, 0, &e, "default: ", NULL)) {
       fprintf(stderr, "nervesim: internal error, bad default: %s\n", e.msg);
       abort();
     }
@@ -246,11 +301,9 @@ void scene_defaults(Scene *s) {
 /* ---- INI files ------------------------------------------------------------------------ */
 
 /* Debian's inih is built without INI_HANDLER_LINENO, so the reader counts lines: inih calls
- * the handler right after reading the line it came from. */
-typedef struct {
-  const char *p;
-  int line;
-} StrReader;
+ * the handler right after reading the line it came from. It also notes whether that line is
+ * indented (an inih continuation line, for a list continued over lines). */
+typedef NsIniReader StrReader;
 
 typedef struct {
   Scene *s;
@@ -259,8 +312,17 @@ typedef struct {
   StrReader reader;
   int failed, err_line, status; /* status: the NsStatus of the first error */
   const NsKey *last;
+  int trailing, trailing_line; /* the last list line ended with a comma (item number, line) */
   unsigned char seen[512];
 } ParseCtx;
+
+static int trailing_comma_error(ParseCtx *c) {
+  ns_err(c->err, "%s:%d: [%s] %s: item %d is empty (a comma after the last item; continue a "
+          "list on an indented line, or remove the comma)", c->path, c->trailing_line,
+          c->last->section, c->last->key, c->trailing);
+  c->failed = 1, c->err_line = c->trailing_line, c->status = NS_ERR_INPUT;
+  return 0;
+}
 
 static int scene_ini_handler(void *user, const char *section, const char *name, const char *value) {
   ParseCtx *c = user;
@@ -271,6 +333,7 @@ static int scene_ini_handler(void *user, const char *section, const char *name, 
   snprintf(where, sizeof where, "%s:%d: ", c->path, lineno);
   const NsKey *k = scene_key_find(section, name);
   if (!k) {
+    if (c->trailing) return trailing_comma_error(c);
     c->failed = 1;
     if (!*section) {
       ns_err(c->err, "%skey '%s' is outside any [section]", where, name);
@@ -286,7 +349,14 @@ static int scene_ini_handler(void *user, const char *section, const char *name, 
     return 0;
   }
   size_t n, idx = (size_t)(k - scene_keys(&n));
-  int continued = (k == c->last && k->type == NS_KEY_LIST);
+  int continued = (k == c->last && k->type == NS_KEY_LIST && c->reader.indented);
+  if (c->trailing && !continued) return trailing_comma_error(c);
+  if (continued && !c->trailing) {
+    c->failed = 1;
+    ns_err(c->err, "%s[%s] %s: continuation line, but the line before does not end with a "
+            "comma (separate the items by commas across lines too)", where, section, name);
+    return 0;
+  }
   if (c->seen[idx] && !continued) {
     c->failed = 1;
     ns_err(c->err, "%s[%s] %s is given twice", where, section, name);
@@ -294,10 +364,12 @@ static int scene_ini_handler(void *user, const char *section, const char *name, 
   }
   c->seen[idx] = 1;
   c->last = k;
-  if ((c->status = key_assign(c->s, k, value, continued, c->err, where))) {
+  c->trailing = 0;
+  if ((c->status = key_assign(c->s, k, value, continued, c->err, where, &c->trailing))) {
     c->failed = 1;
     return 0;
   }
+  if (c->trailing) c->trailing_line = lineno;
   return 1;
 }
 
@@ -323,6 +395,7 @@ static char *str_reader(char *buf, int size, void *stream) {
   StrReader *r = stream;
   if (!*r->p) return NULL;
   r->line++;
+  r->indented = *r->p == ' ' || *r->p == '\t';
   int i = 0;
   while (i < size - 1 && *r->p) {
     char ch = *r->p++;
@@ -333,12 +406,54 @@ static char *str_reader(char *buf, int size, void *stream) {
   return buf;
 }
 
+/* CRLF and lone CR (classic Mac) line ends become LF, in place: inih only knows LF, and a
+ * CR-only file would otherwise be one long line. */
+static void normalise_eol(char *t) {
+  char *w = t;
+  for (const char *r = t; *r; r++) {
+    if (*r == '\r') {
+      *w++ = '\n';
+      if (r[1] == '\n') r++;
+    } else {
+      *w++ = *r;
+    }
+  }
+  *w = 0;
+}
+
+/* Whether the text has a line that is neither blank, a comment nor a [section] header. */
+static int has_key_line(const char *t) {
+  while (*t) {
+    t = skip_ws(t); /* skips blank lines too */
+    if (!*t) break;
+    int content = *t != ';' && *t != '#' && *t != '[';
+    if (content) return 1;
+    const char *nl = strchr(t, '\n');
+    if (!nl) break;
+    t = nl + 1;
+  }
+  return 0;
+}
+
+int ns_ini_parse_text(NsIniReader *r, NsIniHandler h, void *user) {
+  r->line = 0, r->indented = 0;
+  return ini_parse_stream(str_reader, r, h, user);
+}
+
 static int parse_text(Scene *s, const char *text, const char *path, NsError *err) {
-  int st = check_line_lengths(text, path, err);
-  if (st) return st;
+  char *copy = strdup(text);
+  if (!copy) {
+    ns_err(err, "%s: out of memory parsing the scene", path);
+    return NS_ERR_MEMORY;
+  }
+  normalise_eol(copy);
+  int st = check_line_lengths(copy, path, err);
+  if (st) return free(copy), st;
   Scene trial = *s; /* nothing changes on error */
-  ParseCtx c = {.s = &trial, .err = err, .path = path, .reader = {text, 0}};
+  ParseCtx c = {.s = &trial, .err = err, .path = path, .reader = {copy, 0, 0}};
   int rc = ini_parse_stream(str_reader, &c.reader, scene_ini_handler, &c);
+  if (!c.failed && c.trailing && (rc == 0 || rc > c.trailing_line)) trailing_comma_error(&c);
+  free(copy);
   if (rc > 0 && (!c.failed || rc < c.err_line)) {
     ns_err(err, "%s:%d: syntax error (expected [section] or key = value)", path, rc);
     return NS_ERR_INPUT;
@@ -357,11 +472,28 @@ int scene_load_string(Scene *s, const char *text, NsError *err) {
   return parse_text(s, text, "<string>", err);
 }
 
-int scene_load_file(Scene *s, const char *path, NsError *err) {
+#define NS_INI_MAX_BYTES ((size_t)64 << 20)
+
+int ns_ini_read(const char *path, const char *what, char **text, NsError *err) {
+  *text = NULL;
   FILE *f = fopen(path, "rb");
   if (!f) {
-    ns_err(err, "%s: cannot open scene file: %s", path, strerror(errno));
+    ns_err(err, "%s: cannot open %s: %s", path, what, strerror(errno));
     return NS_ERR_IO;
+  }
+  struct stat st;
+  if (fstat(fileno(f), &st) == 0 && !S_ISREG(st.st_mode) && !S_ISDIR(st.st_mode) &&
+      !S_ISFIFO(st.st_mode)) { /* a device (/dev/zero, a terminal) or a socket: refused unread */
+    ns_err(err, "%s: not a regular file (a %s); give the %s as a file",
+            path, S_ISCHR(st.st_mode) ? "character device" : S_ISBLK(st.st_mode) ? "block device"
+            : "socket", what);
+    fclose(f);
+    return NS_ERR_INPUT;
+  }
+  if (S_ISREG(st.st_mode) && (size_t)st.st_size >= NS_INI_MAX_BYTES) {
+    ns_err(err, "%s: %s larger than 64 MiB (%lld bytes)", path, what, (long long)st.st_size);
+    fclose(f);
+    return NS_ERR_INPUT;
   }
   size_t cap = 1 << 16, len = 0;
   char *buf = malloc(cap);
@@ -369,8 +501,8 @@ int scene_load_file(Scene *s, const char *path, NsError *err) {
   while (buf && (got = fread(buf + len, 1, cap - len - 1, f)) > 0) {
     len += got;
     if (len + 1 == cap) {
-      if (cap >= (size_t)64 << 20) {
-        ns_err(err, "%s: scene file larger than 64 MiB", path);
+      if (cap >= NS_INI_MAX_BYTES) {
+        ns_err(err, "%s: %s larger than 64 MiB", path, what);
         free(buf);
         fclose(f);
         return NS_ERR_INPUT;
@@ -383,21 +515,39 @@ int scene_load_file(Scene *s, const char *path, NsError *err) {
   int read_errno = ferror(f) ? errno : 0;
   fclose(f);
   if (!buf) {
-    ns_err(err, "%s: out of memory reading the scene", path);
+    ns_err(err, "%s: out of memory reading the %s", path, what);
     return NS_ERR_MEMORY;
   }
   if (read_errno) { /* e.g. a directory: fopen succeeds, fread fails with EISDIR */
-    ns_err(err, "%s: cannot read scene file: %s", path, strerror(read_errno));
+    ns_err(err, "%s: cannot read %s: %s", path, what, strerror(read_errno));
     free(buf);
     return NS_ERR_IO;
   }
   buf[len] = 0;
   if (memchr(buf, 0, len)) {
-    ns_err(err, "%s: binary data (NUL byte) in a scene file", path);
+    ns_err(err, "%s: binary data (NUL byte at offset %zu) in a %s", path,
+            (size_t)((char *)memchr(buf, 0, len) - buf), what);
     free(buf);
     return NS_ERR_INPUT;
   }
-  int rc = parse_text(s, buf, path, err);
+  normalise_eol(buf);
+  if (!has_key_line(buf)) {
+    ns_err(err, "%s: the %s has no keys (it is empty or holds only comments and [section] "
+            "lines)", path, what);
+    free(buf);
+    return NS_ERR_INPUT;
+  }
+  int rc = check_line_lengths(buf, path, err);
+  if (rc) return free(buf), rc;
+  *text = buf;
+  return NS_OK;
+}
+
+int scene_load_file(Scene *s, const char *path, NsError *err) {
+  char *buf;
+  int rc = ns_ini_read(path, "scene file", &buf, err);
+  if (rc) return rc;
+  rc = parse_text(s, buf, path, err);
   free(buf);
   return rc;
 }
@@ -435,7 +585,7 @@ int scene_set(Scene *s, const char *assignment, NsError *err) {
     return NS_ERR_INPUT;
   }
   Scene trial = *s;
-  int st = key_assign(&trial, k, value, 0, err, "--set ");
+  int st = key_assign(&trial, k, value, 0, err, "--set ", NULL);
   if (st) return st;
   *s = trial;
   return NS_OK;

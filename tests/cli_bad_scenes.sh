@@ -8,8 +8,9 @@ trap 'rm -rf "$T"' EXIT
 pass=0; fail=0
 for f in tests/bad_scenes/*.ini; do
   name=$(basename "$f" .ini)
-  expect=$(head -1 "$f" | tr -d '\0' | sed -n 's/^; expect: //p')
-  want=$(sed -n 's/^; exit: //p' "$f" | head -1); want=${want:-2}
+  # CR and CRLF line ends (some files test them) read as lines here too
+  expect=$(tr -d '\0' <"$f" | tr '\r' '\n' | head -1 | sed -n 's/^; expect: //p')
+  want=$(tr '\r' '\n' <"$f" | sed -n 's/^; exit: //p' | head -1); want=${want:-2}
   msg=$("$NS" run "$f" -o "$T/$name.h5" --quiet 2>&1); rc=$?
   if [ $rc -eq "$want" ] && grep -qF -- "$expect" <<<"$msg" && [ -z "$(ls -A "$T")" ]; then
     echo "[       OK ] $name"; pass=$((pass + 1))

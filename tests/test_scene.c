@@ -216,6 +216,109 @@ static void test_round_trip(void **st) {
   }
 }
 
+/* Write text (len bytes) to a temporary file; the path in path[32]. */
+static void temp_file(char *path, const char *text, size_t len) {
+  snprintf(path, 32, "/tmp/ns_scene_XXXXXX");
+  int fd = mkstemp(path);
+  assert_true(fd >= 0);
+  assert_true(write(fd, text, len) == (ssize_t)len);
+  close(fd);
+}
+
+/* LF, CRLF and CR-only line ends give the same scene; an empty or comment-only file is
+ * refused, naming it (a CR-only file used to be one comment line: the default scene ran). */
+static void test_line_ends_and_empty_files(void **st) {
+  (void)st;
+  const char *lf = "; c\n[scene]\nname = ends\nt_end_ms = 7\n[stimulus]\nstart_ms = 1,\n  2, 3\n";
+  char text[3][256], path[32];
+  Scene s[3];
+  NsError e;
+  for (int v = 0; v < 3; v++) {
+    char *w = text[v];
+    for (const char *p = lf; *p; p++)
+      if (*p != '\n') *w++ = *p;
+      else if (v == 0) *w++ = '\n';
+      else if (v == 1) *w++ = '\r', *w++ = '\n';
+      else *w++ = '\r';
+    *w = 0;
+    temp_file(path, text[v], strlen(text[v]));
+    scene_defaults(&s[v]);
+    memset(&e, 0, sizeof e);
+    if (scene_load_file(&s[v], path, &e)) fail_msg("line ends %d: %s", v, e.msg);
+    unlink(path);
+    assert_string_equal(s[v].scene.name, "ends");
+    assert_true(s[v].scene.t_end_ms == 7);
+    assert_int_equal(s[v].stimulus.start_ms.n, 3);
+    assert_int_equal(memcmp(&s[v], &s[0], sizeof s[0]), 0);
+  }
+  /* the string reader (checkpoints) normalises too */
+  assert_int_equal(load(&s[1], text[2], &e), NS_OK);
+  assert_string_equal(s[1].scene.name, "ends");
+  const char *empties[] = {"", "; only a comment\n", "\n\n  \n", "[scene]\n; no keys\n",
+                           "# hash\r; semicolon\r"};
+  for (size_t i = 0; i < sizeof empties / sizeof *empties; i++) {
+    temp_file(path, empties[i], strlen(empties[i]));
+    scene_defaults(&s[0]);
+    memset(&e, 0, sizeof e);
+    assert_int_equal(scene_load_file(&s[0], path, &e), NS_ERR_INPUT);
+    assert_contains(e.msg, path);
+    assert_contains(e.msg, "has no keys");
+    unlink(path);
+  }
+  /* a device is refused at once, unread (it used to be read up to 64 MiB of NUL bytes) */
+  memset(&e, 0, sizeof e);
+  assert_int_equal(scene_load_file(&s[0], "/dev/zero", &e), NS_ERR_INPUT);
+  assert_contains(e.msg, "/dev/zero: not a regular file");
+}
+
+/* Names are file stems; numbers are decimal; a list has no empty item anywhere, and says which. */
+static void test_strict_values(void **st) {
+  (void)st;
+  Scene s;
+  NsError e;
+  assert_int_equal(load(&s, "[scene]\nname =\n", &e), NS_ERR_INPUT);
+  assert_contains(e.msg, "file stem");
+  assert_int_equal(load(&s, "[scene]\nname = .h5\n", &e), NS_ERR_INPUT);
+  assert_int_equal(load(&s, "[scene]\nname = -x\n", &e), NS_ERR_INPUT);
+  assert_int_equal(scene_set(&s, "scene.name=", &e), NS_ERR_INPUT);
+  assert_int_equal(load(&s, "[scene]\nname = a.b-c_d+1\n", &e), NS_OK);
+  const char *bad_numbers[] = {"0x2", "0X1p3", "inf", "nan", "infinity", "1e", ".", "+", "1e+",
+                               "1 2", "1e999"};
+  for (size_t i = 0; i < sizeof bad_numbers / sizeof *bad_numbers; i++) {
+    char t[128];
+    snprintf(t, sizeof t, "[scene]\nt_end_ms = %s\n", bad_numbers[i]);
+    if (load(&s, t, &e) != NS_ERR_INPUT) fail_msg("t_end_ms = %s accepted", bad_numbers[i]);
+    snprintf(t, sizeof t, "[stimulus]\nstart_ms = 1, %s\n", bad_numbers[i]);
+    if (load(&s, t, &e) != NS_ERR_INPUT) fail_msg("start_ms = 1, %s accepted", bad_numbers[i]);
+    assert_contains(e.msg, "item 2");
+  }
+  const char *good_numbers[] = {"1", "+1.5", "-0.5e-1", "2.", ".5", "1E2", " 3 "};
+  for (size_t i = 0; i < sizeof good_numbers / sizeof *good_numbers; i++) {
+    char t[128];
+    snprintf(t, sizeof t, "[membrane]\nE_L_mV = %s\n", good_numbers[i]);
+    if (load(&s, t, &e)) fail_msg("E_L_mV = %s: %s", good_numbers[i], e.msg);
+  }
+  assert_int_equal(load(&s, "[stimulus]\nstart_ms = 1, 2,\n", &e), NS_ERR_INPUT);
+  assert_contains(e.msg, "<string>:2: [stimulus] start_ms: item 3 is empty");
+  assert_int_equal(load(&s, "[stimulus]\nstart_ms = 1, 2,\n[scene]\nname = x\n", &e),
+                   NS_ERR_INPUT);
+  assert_contains(e.msg, "<string>:2: [stimulus] start_ms: item 3 is empty");
+  assert_int_equal(load(&s, "[stimulus]\nstart_ms = 1,, 2\n", &e), NS_ERR_INPUT);
+  assert_contains(e.msg, "item 2");
+  assert_int_equal(load(&s, "[stimulus]\nstart_ms = ,1\n", &e), NS_ERR_INPUT);
+  assert_contains(e.msg, "item 1");
+  assert_int_equal(scene_set(&s, "stimulus.start_ms=1,2,", &e), NS_ERR_INPUT);
+  assert_contains(e.msg, "item 3");
+  assert_int_equal(load(&s, "[stimulus]\nstart_ms = 1\n  2\n", &e), NS_ERR_INPUT);
+  assert_contains(e.msg, "does not end with a comma");
+  assert_int_equal(load(&s, "[stimulus]\nstart_ms = 1,\n  2,\n  3\n", &e), NS_OK);
+  assert_int_equal(s.stimulus.start_ms.n, 3);
+  assert_int_equal(load(&s, "[stimulus]\nstart_ms =\n", &e), NS_OK); /* the empty list */
+  assert_int_equal(s.stimulus.start_ms.n, 0);
+  /* the same key twice, unindented, is a duplicate, not a continuation */
+  assert_int_equal(load(&s, "[stimulus]\nstart_ms = 1,\nstart_ms = 2\n", &e), NS_ERR_INPUT);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_defaults_match_table),
@@ -226,6 +329,8 @@ int main(void) {
       cmocka_unit_test(test_contradictions),
       cmocka_unit_test(test_error_status),
       cmocka_unit_test(test_round_trip),
+      cmocka_unit_test(test_line_ends_and_empty_files),
+      cmocka_unit_test(test_strict_values),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

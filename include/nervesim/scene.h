@@ -165,6 +165,23 @@ int scene_set(Scene *s, const char *assignment, NsError *err);
  * need the derived bundle are in bundle_create. NS_ERR_INPUT (err names the keys) on error. */
 int scene_validate(const Scene *s, NsError *err);
 
+/* ---- the INI reader shared by scene and sweep files ---- */
+/* Read an INI file whole: a regular file or a pipe (a device such as /dev/zero, a socket:
+ * NS_ERR_INPUT unread), under 64 MiB, no NUL byte, at least one key line (an empty or
+ * comment-only file is NS_ERR_INPUT, naming it), no line longer than inih's buffer; CRLF and
+ * CR line ends become LF. what names the kind in messages ("scene file", "sweep file").
+ * *text is malloc'd (free it) on NS_OK, NULL otherwise. NS_ERR_IO: cannot open or read. */
+int ns_ini_read(const char *path, const char *what, char **text, NsError *err);
+typedef int (*NsIniHandler)(void *user, const char *section, const char *name, const char *value);
+/* Where inih is in the text: the handler may read line (1-based, the line of the current
+ * key) and indented (it starts with blank space: an inih continuation line). */
+typedef struct {
+  const char *p;
+  int line, indented;
+} NsIniReader;
+/* inih over r->p (set it to the text first), counting lines; inih's return value. */
+int ns_ini_parse_text(NsIniReader *r, NsIniHandler h, void *user);
+
 /* A key's current value as text (the resolved scene). buf must hold NS_ERR_MAX chars. */
 void scene_value_text(const Scene *s, const NsKey *k, char *buf, size_t len);
 /* The resolved scene as INI text. */
