@@ -1,15 +1,21 @@
 /* `nervesim sweep`: the cartesian product of the [axis NAME] sections over a base scene, each
  * level a set of overrides; runs them as child processes (-j at a time), skips outputs that
  * exist (outputs appear only when complete), resumes scenes that left a checkpoint (an
- * interrupted run), writes one combined summary.csv. SIGINT/SIGTERM stop launching, are passed
- * on to the running scenes (each saves a checkpoint) and the sweep waits for them. */
+ * interrupted run), writes one combined summary.csv. SIGINT/SIGTERM/SIGHUP stop launching, are
+ * passed on to the running scenes' process groups (each saves a checkpoint) and the sweep waits
+ * for them. Each scene runs in its own process group and gets SIGTERM when the sweep dies
+ * (PR_SET_PDEATHSIG: a SIGKILLed sweep leaves no scene running on). A scene holds OUT/NAME.lock
+ * (flock, with its PID) while it runs: a second sweep over the same directory reports it as
+ * running elsewhere instead of colliding with it. Exit codes: sweep_help. */
 #include <errno.h>
-#include <ini.h>
+#include <fcntl.h>
 #include <libgen.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/file.h>
+#include <sys/prctl.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -35,47 +41,96 @@ typedef struct {
   int naxes, failed;
   Axis axis[MAX_AXES];
   char err[1024];
+  NsIniReader rd;            /* the line being parsed, for messages */
+  const char *path;
+  char last_section[128], last_name[128]; /* continuation lines append to this key */
+  unsigned seen;             /* [sweep] keys given: base, out_dir, set, order */
 } Sweep;
+
+/* Level labels name output files: the scene.name rule (a file stem of _-.+ and alphanumerics). */
+static int label_ok(const char *t) {
+  if (!*t || *t == '.' || *t == '-') return 0;
+  for (; *t; t++)
+    if (!((*t >= 'a' && *t <= 'z') || (*t >= 'A' && *t <= 'Z') || (*t >= '0' && *t <= '9') ||
+          strchr("_-.+", *t)))
+      return 0;
+  return 1;
+}
+
+static int sweep_fail(Sweep *w, const char *fmt, const char *a, const char *b) {
+  char m[900];
+  snprintf(m, sizeof m, fmt, a, b);
+  snprintf(w->err, sizeof w->err, "%s:%d: %s", w->path, w->rd.line, m);
+  w->failed = 1;
+  return 0;
+}
+
+/* Append " value" to a string field (a continuation line of set or of an axis level). */
+static int append_field(Sweep *w, char *f, size_t len, const char *value) {
+  size_t n = strlen(f);
+  if (n + 1 + strlen(value) >= len)
+    return sweep_fail(w, "the value of %s%s is too long", w->last_name, "");
+  snprintf(f + n, len - n, "%s%s", n ? " " : "", value);
+  return 1;
+}
 
 static int sweep_handler(void *user, const char *section, const char *name, const char *value) {
   Sweep *w = user;
   if (w->failed) return 1;
+  int continued = w->rd.indented && !strcmp(section, w->last_section) &&
+                  !strcmp(name, w->last_name);
+  snprintf(w->last_section, sizeof w->last_section, "%s", section);
+  snprintf(w->last_name, sizeof w->last_name, "%s", name);
   if (!strcmp(section, "sweep")) {
-    if (!strcmp(name, "base")) snprintf(w->base, sizeof w->base, "%s", value);
-    else if (!strcmp(name, "out_dir")) snprintf(w->out_dir, sizeof w->out_dir, "%s", value);
-    else if (!strcmp(name, "set")) snprintf(w->common, sizeof w->common, "%s", value);
-    else if (!strcmp(name, "order")) snprintf(w->order, sizeof w->order, "%s", value);
-    else {
-      snprintf(w->err, sizeof w->err, "[sweep] unknown key '%s' (expected base, out_dir, set, order)", name);
-      w->failed = 1;
-      return 0;
-    }
+    static const char *keys[] = {"base", "out_dir", "set", "order"};
+    int k = -1;
+    for (int i = 0; i < 4; i++)
+      if (!strcmp(name, keys[i])) k = i;
+    if (k < 0)
+      return sweep_fail(w, "[sweep] unknown key '%.200s' (expected base, out_dir, set, order)%s",
+                        name, "");
+    if (continued && (k == 2 || k == 3))
+      return k == 2 ? append_field(w, w->common, sizeof w->common, value)
+                    : append_field(w, w->order, sizeof w->order, value);
+    if (w->seen & (1u << k)) return sweep_fail(w, "[sweep] %s is given twice%s", name, "");
+    w->seen |= 1u << k;
+    if ((k == 0 || k == 1) && !*value)
+      return sweep_fail(w, "[sweep] %s is empty (expected a path)%s", name, "");
+    char *f[] = {w->base, w->out_dir, w->common, w->order};
+    size_t len[] = {sizeof w->base, sizeof w->out_dir, sizeof w->common, sizeof w->order};
+    if (strlen(value) >= len[k]) return sweep_fail(w, "[sweep] %s is too long%s", name, "");
+    snprintf(f[k], len[k], "%s", value);
     return 1;
   }
-  if (!strncmp(section, "axis ", 5)) {
+  if (!strncmp(section, "axis ", 5) && section[5]) {
     Axis *a = NULL;
     for (int i = 0; i < w->naxes; i++)
       if (!strcmp(w->axis[i].name, section + 5)) a = &w->axis[i];
     if (!a) {
-      if (w->naxes == MAX_AXES) {
-        snprintf(w->err, sizeof w->err, "more than %d axes", MAX_AXES);
-        return w->failed = 1, 0;
-      }
+      if (w->naxes == MAX_AXES) return sweep_fail(w, "more than %s axes%s", "8", "");
+      if (strlen(section + 5) >= sizeof a->name)
+        return sweep_fail(w, "[%.100s] axis name too long%s", section, "");
       a = &w->axis[w->naxes++];
       snprintf(a->name, sizeof a->name, "%s", section + 5);
     }
-    if (a->nlev == MAX_LEVELS) {
-      snprintf(w->err, sizeof w->err, "[%s] more than %d levels", section, MAX_LEVELS);
-      return w->failed = 1, 0;
-    }
+    if (continued && a->nlev)
+      return append_field(w, a->sets[a->nlev - 1], sizeof a->sets[0], value);
+    if (!label_ok(name) || strlen(name) >= sizeof a->label[0])
+      return sweep_fail(w, "[%.100s] level label '%.100s' must be a file stem (letters, digits, "
+                        "_-.+, not starting with . or -, under 64 characters): it names the "
+                        "outputs", section, name);
+    for (int l = 0; l < a->nlev; l++)
+      if (!strcmp(a->label[l], name))
+        return sweep_fail(w, "[%.100s] level '%.100s' is given twice", section, name);
+    if (a->nlev == MAX_LEVELS) return sweep_fail(w, "[%.100s] more than 32 levels%s", section, "");
+    if (strlen(value) >= sizeof a->sets[0])
+      return sweep_fail(w, "[%.100s] %.100s: the overrides are too long", section, name);
     snprintf(a->label[a->nlev], sizeof a->label[0], "%s", name);
     snprintf(a->sets[a->nlev], sizeof a->sets[0], "%s", value);
     a->nlev++;
     return 1;
   }
-  snprintf(w->err, sizeof w->err, "unknown section [%s] (expected [sweep] or [axis NAME])", section);
-  w->failed = 1;
-  return 0;
+  return sweep_fail(w, "unknown section [%.200s] (expected [sweep] or [axis NAME])%s", section, "");
 }
 
 /* Split whitespace-separated assignments into argv-style --set pairs. */
@@ -233,11 +288,80 @@ static void sweep_help(FILE *f) {
              "SWEEP.ini: [sweep] base = SCENE.ini (relative to the sweep file), out_dir = DIR\n"
              "(default out/<sweep name>), set = common overrides; then [axis NAME] sections\n"
              "whose keys are level labels and values whitespace-separated section.key=value\n"
-             "overrides. Every combination is one scene, named <label>_<label>_...; outputs\n"
-             "that exist are complete (written atomically) and are skipped; a scene that left a\n"
-             "checkpoint (OUT.ckpt.h5: interrupted) is resumed from it. --checkpoint-every-ms\n"
-             "is passed to every scene. SIGINT/SIGTERM stop the sweep: running scenes save\n"
-             "checkpoints, and running the sweep again resumes them.\n");
+             "overrides (an indented line continues set or a level). Every combination is one\n"
+             "scene, named <label>_<label>_...; outputs that exist are complete (written\n"
+             "atomically) and are skipped; a scene that left a checkpoint (OUT.ckpt.h5:\n"
+             "interrupted) is resumed from it. --checkpoint-every-ms is passed to every scene.\n"
+             "Each attempt logs to DIR/NAME.log, then NAME.1.log, NAME.2.log, ... (kept).\n"
+             "A running scene holds DIR/NAME.lock: a second sweep over DIR reports it as running\n"
+             "elsewhere. SIGINT/SIGTERM/SIGHUP stop the sweep: running scenes save checkpoints,\n"
+             "and running the sweep again resumes them; if the sweep is killed outright its\n"
+             "scenes get SIGTERM (and checkpoint) too.\n\n"
+             "exit codes (the first that applies): 2 bad sweep file or an invalid scene (nothing\n"
+             "run); 3 the sweep's own I/O failed (out_dir, a lock or log, summary.csv); 6 one or\n"
+             "more scenes could not run (their run exited 1, 2, 3, 5, or crashed); 4 one or more\n"
+             "scenes failed numerically (their run exited 4); 7 one or more scenes are running\n"
+             "in another process (rerun when it ends); 128+N stopped by signal N or scenes\n"
+             "interrupted (rerun resumes); 0 every scene is complete.\n");
+}
+
+enum { SWEEP_EXIT_SCENE_ERROR = 6, SWEEP_EXIT_BUSY = 7 };
+
+static volatile sig_atomic_t got_hup;
+static void on_hup(int sig) { got_hup = sig; }
+
+/* OUT/NAME.lock: flock'ed by the scene's process for its lifetime (the descriptor is inherited
+ * over exec), holding its PID for messages. 0: locked, fd open (the caller passes it to the
+ * child and closes its copy); 1: held by a live process, *holder its PID; -1: error (printed). */
+static int take_lock(const char *lock, int *fd, long *holder, int *stale, long *stale_pid) {
+  *stale = 0;
+  *fd = open(lock, O_RDWR | O_CREAT, 0644);
+  if (*fd < 0) {
+    fprintf(stderr, "nervesim sweep: cannot create the scene lock %s: %s\n", lock,
+            strerror(errno));
+    return -1;
+  }
+  char buf[32] = "";
+  ssize_t n = pread(*fd, buf, sizeof buf - 1, 0);
+  buf[n > 0 ? n : 0] = 0;
+  long pid = strtol(buf, NULL, 10);
+  if (flock(*fd, LOCK_EX | LOCK_NB)) {
+    int e = errno;
+    close(*fd);
+    *fd = -1;
+    if (e == EWOULDBLOCK) {
+      *holder = pid;
+      return 1;
+    }
+    fprintf(stderr, "nervesim sweep: cannot lock %s: %s\n", lock, strerror(e));
+    return -1;
+  }
+  if (pid > 0) *stale = 1, *stale_pid = pid; /* a lock file whose process died unlocked */
+  char me[32];
+  int len = snprintf(me, sizeof me, "%ld\n", (long)getpid());
+  if (ftruncate(*fd, 0) || pwrite(*fd, me, (size_t)len, 0) != len) {
+    fprintf(stderr, "nervesim sweep: cannot write %s: %s\n", lock, strerror(errno));
+    close(*fd);
+    *fd = -1;
+    return -1;
+  }
+  return 0;
+}
+
+/* The first free attempt log: NAME.log, NAME.1.log, ... (earlier attempts are kept). */
+static int open_attempt_log(const char *out_dir, const char *name, char *log, size_t len) {
+  for (int a = 0; a < 10000; a++) {
+    if (a) snprintf(log, len, "%s/%s.%d.log", out_dir, name, a);
+    else snprintf(log, len, "%s/%s.log", out_dir, name);
+    int fd = open(log, O_WRONLY | O_CREAT | O_EXCL, 0644);
+    if (fd >= 0 || errno != EEXIST) {
+      if (fd < 0)
+        fprintf(stderr, "nervesim sweep: cannot create the log %s: %s\n", log, strerror(errno));
+      return fd;
+    }
+  }
+  fprintf(stderr, "nervesim sweep: %s/%s: 10000 attempt logs exist\n", out_dir, name);
+  return -1;
 }
 
 int cmd_sweep_parse(int argc, char **argv, SweepArgs *c) {
@@ -270,11 +394,24 @@ int cmd_sweep(const SweepArgs *c, const char *self) {
   }
   Sweep *w = calloc(1, sizeof *w);
   if (!w) return NS_EXIT_MEMORY;
-  int rc = ini_parse(path, sweep_handler, w);
+  char *text;
+  NsError rerr;
+  int rc = ns_ini_read(path, "sweep file", &text, &rerr); /* the scene files' checks */
+  if (rc) {
+    fprintf(stderr, "nervesim sweep: %s\n", rerr.msg);
+    free(w);
+    return cli_exit_code(rc);
+  }
+  w->path = path;
+  w->rd.p = text;
+  rc = ns_ini_parse_text(&w->rd, sweep_handler, w);
+  free(text);
   if (w->failed || rc) {
-    if (rc < 0) fprintf(stderr, "nervesim sweep: %s: cannot open: %s\n", path, strerror(errno));
-    else fprintf(stderr, "nervesim sweep: %s:%s %s\n", path, w->failed ? "" : " syntax error at line",
-                 w->failed ? w->err : "");
+    if (rc > 0 && (!w->failed || rc < w->rd.line))
+      fprintf(stderr, "nervesim sweep: %s:%d: syntax error (expected [section] or key = value)\n",
+              path, rc);
+    else if (w->failed) fprintf(stderr, "nervesim sweep: %s\n", w->err);
+    else fprintf(stderr, "nervesim sweep: %s: out of memory parsing it\n", path);
     free(w);
     return NS_EXIT_INPUT;
   }
@@ -340,23 +477,52 @@ int cmd_sweep(const SweepArgs *c, const char *self) {
   printf("sweep %s: %d scenes, %d at a time, %d thread(s) each, into %s\n", path, nrun, jobs,
          threads, w->out_dir);
   ckpt_signals_install(0); /* no SA_RESTART: wait() returns so the stop is passed on */
-  int running = 0, next = 0, done = 0, failed = 0, skipped = 0, stopped = 0, interrupted = 0;
+  struct sigaction hup, old_hup;
+  memset(&hup, 0, sizeof hup);
+  hup.sa_handler = on_hup;
+  sigemptyset(&hup.sa_mask);
+  if (sigaction(SIGHUP, NULL, &old_hup) == 0 && old_hup.sa_handler != SIG_IGN)
+    sigaction(SIGHUP, &hup, NULL);
+  const pid_t parent = getpid();
+  int running = 0, next = 0, done = 0, skipped = 0, stopped = 0, interrupted = 0;
+  int numeric = 0, scene_error = 0, busy = 0, io_error = 0;
   pid_t pids[64] = {0};
   int slot_run[64];
+  char slot_log[64][4700];
   double slot_t0[64], t0 = ns_wtime();
   while (next < nrun || running > 0) {
     while (running < jobs && next < nrun && !stopped) {
       Run *r = &runs[next];
-      char out[4700], log[4700], ckpt[4800];
+      char out[4700], log[4700], ckpt[4800], lock[4700];
       snprintf(out, sizeof out, "%s/%s.h5", w->out_dir, r->name);
-      snprintf(log, sizeof log, "%s/%s.log", w->out_dir, r->name);
+      snprintf(lock, sizeof lock, "%s/%s.lock", w->out_dir, r->name);
       if (access(out, F_OK) == 0) { /* only a complete output has this name */
         printf("[%d/%d] %s: complete, skipped\n", ++done, nrun, r->name);
         skipped++, next++;
         continue;
       }
+      int lfd = -1, stale = 0;
+      long holder = 0, stale_pid = 0;
+      if (!dry) {
+        int lk = take_lock(lock, &lfd, &holder, &stale, &stale_pid);
+        if (lk) {
+          if (lk > 0) {
+            printf("[%d/%d] %s: running elsewhere (PID %ld holds %s), not started\n", ++done,
+                   nrun, r->name, holder, lock);
+            busy++;
+          } else {
+            printf("[%d/%d] %s: could not start (no lock)\n", ++done, nrun, r->name);
+            io_error++;
+          }
+          next++;
+          continue;
+        }
+        if (stale)
+          printf("[%d/%d] %s: stale lock %s (PID %ld is no longer running it) taken over\n",
+                 done + 1, nrun, r->name, lock, stale_pid);
+      }
       ckpt_path_for(out, ckpt, sizeof ckpt);
-      int resume = access(ckpt, F_OK) == 0;
+      int resume = access(ckpt, F_OK) == 0; /* checked under the lock */
       if (resume && !dry) printf("[%d/%d] %s: resuming from %s\n", done + 1, nrun, r->name, ckpt);
       const char *args[512];
       run_args(w, r, exe, out, threads, resume ? ckpt : NULL, every, args, 500);
@@ -366,59 +532,102 @@ int cmd_sweep(const SweepArgs *c, const char *self) {
         next++, done++;
         continue;
       }
+      int logfd = open_attempt_log(w->out_dir, r->name, log, sizeof log);
+      if (logfd < 0) {
+        printf("[%d/%d] %s: could not start (no log)\n", ++done, nrun, r->name);
+        unlink(lock), close(lfd);
+        io_error++, next++;
+        continue;
+      }
       int slot = 0;
       while (pids[slot]) slot++;
       fflush(stdout);
+      fflush(stderr);
       pid_t pid = fork();
       if (pid == 0) {
-        FILE *lf = freopen(log, "w", stdout);
-        if (lf) dup2(fileno(stdout), STDERR_FILENO);
-        execv(exe, (char *const *)args);
+        setpgid(0, 0); /* its own group: the sweep stops it and whatever it starts as one */
+        prctl(PR_SET_PDEATHSIG, SIGTERM); /* the sweep dies (even by SIGKILL): checkpoint, stop */
+        if (getppid() != parent) _exit(128 + SIGTERM); /* it died before prctl took effect */
+        char me[32];
+        int len = snprintf(me, sizeof me, "%ld\n", (long)getpid());
+        if (ftruncate(lfd, 0) || pwrite(lfd, me, (size_t)len, 0) != len) _exit(127);
+        dup2(logfd, STDOUT_FILENO);
+        dup2(logfd, STDERR_FILENO);
+        close(logfd);
+        execv(exe, (char *const *)args); /* lfd stays open: the flock lives as long as it */
+        fprintf(stderr, "nervesim sweep: cannot execute %s: %s\n", exe, strerror(errno));
         _exit(127);
       }
+      close(logfd);
+      close(lfd);
+      if (pid < 0) {
+        fprintf(stderr, "nervesim sweep: cannot start %s: %s\n", r->name, strerror(errno));
+        unlink(lock);
+        printf("[%d/%d] %s: could not start (fork failed)\n", ++done, nrun, r->name);
+        scene_error++, next++;
+        continue;
+      }
+      setpgid(pid, pid); /* also here: no window in which a group kill misses it */
       pids[slot] = pid, slot_run[slot] = next, slot_t0[slot] = ns_wtime();
+      snprintf(slot_log[slot], sizeof slot_log[slot], "%s", log);
       running++, next++;
     }
     if (running == 0) break;
     int status;
     pid_t pid = wait(&status);
     int sig = ckpt_stop_signal(0);
+    if (!sig && got_hup) sig = SIGHUP;
     if (sig && !stopped) { /* pass it on: each running scene saves a checkpoint and stops */
       stopped = sig;
       printf("sweep: %s: stopping; waiting for %d running scene(s) to save checkpoints\n",
-             ckpt_signal_name(sig), running);
-      for (int s = 0; s < 64; s++)
-        if (pids[s]) kill(pids[s], sig);
+             sig == SIGHUP ? "SIGHUP" : ckpt_signal_name(sig), running);
+      for (int s = 0; s < 64; s++) /* a scene checkpoints on SIGINT or SIGTERM */
+        if (pids[s]) kill(-pids[s], sig == SIGHUP ? SIGTERM : sig);
     }
     if (pid < 0) continue; /* interrupted by the signal */
     for (int s = 0; s < 64; s++)
       if (pids[s] == pid) {
         int code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-        char out[4700], ckpt[4800];
-        snprintf(out, sizeof out, "%s/%s.h5", w->out_dir, runs[slot_run[s]].name);
+        char out[4700], ckpt[4800], lock[4700];
+        const char *name = runs[slot_run[s]].name;
+        snprintf(out, sizeof out, "%s/%s.h5", w->out_dir, name);
+        snprintf(lock, sizeof lock, "%s/%s.lock", w->out_dir, name);
         ckpt_path_for(out, ckpt, sizeof ckpt);
         /* stopped with its state saved (killed outright it has no checkpoint: a failure) */
         int stop = (code == 128 + SIGINT || code == 128 + SIGTERM) && access(ckpt, F_OK) == 0;
-        printf("[%d/%d] %s: %s (%.1f s)%s\n", ++done, nrun, runs[slot_run[s]].name,
-               code == 0 ? "ok" : stop ? "interrupted" : "FAILED", ns_wtime() - slot_t0[s],
+        const char *what = code == 0 ? "ok" : stop ? "interrupted"
+                           : code == NS_EXIT_NUMERIC ? "FAILED (numerical trouble)"
+                           : "FAILED (could not run)";
+        printf("[%d/%d] %s: %s (%.1f s)%s%s%s\n", ++done, nrun, name, what,
+               ns_wtime() - slot_t0[s],
                code == 0 ? "" : stop ? "; its checkpoint is resumed when the sweep runs again"
-                                     : "; see its .log beside the output");
-        failed += code && !stop;
+                                     : "; see ",
+               code == 0 || stop ? "" : slot_log[s], code && !stop && code > 128 ? " (killed)" : "");
+        unlink(lock); /* the scene's process, and with it the flock, is gone */
+        if (code && !stop) {
+          if (code == NS_EXIT_NUMERIC) numeric++;
+          else scene_error++;
+        }
         interrupted += stop;
         pids[s] = 0;
         running--;
       }
   }
-  int left = nrun - done;
-  printf("sweep: %d run, %d skipped, %d failed, %d interrupted, %d not started, %.1f s\n",
-         done - skipped - failed - interrupted, skipped, failed, interrupted, left,
-         ns_wtime() - t0);
+  int left = nrun - done, failed = numeric + scene_error;
+  printf("sweep: %d run, %d skipped, %d failed (%d numerically, %d could not run), "
+         "%d running elsewhere, %d interrupted, %d not started, %.1f s\n",
+         done - skipped - failed - interrupted - busy - io_error, skipped, failed + io_error,
+         numeric, scene_error + io_error, busy, interrupted, left, ns_wtime() - t0);
   if (!dry && write_combined(w, runs, nrun)) {
-    fprintf(stderr, "nervesim sweep: cannot write %s/summary.csv\n", w->out_dir);
-    failed++;
+    fprintf(stderr, "nervesim sweep: cannot write %s/summary.csv: %s\n", w->out_dir,
+            strerror(errno));
+    io_error++;
   }
   free(runs);
   free(w);
-  if (failed) return NS_EXIT_NUMERIC;
+  if (io_error) return NS_EXIT_IO;
+  if (scene_error) return SWEEP_EXIT_SCENE_ERROR;
+  if (numeric) return NS_EXIT_NUMERIC;
+  if (busy) return SWEEP_EXIT_BUSY;
   return stopped ? 128 + stopped : interrupted || left ? 128 + SIGINT : 0;
 }
