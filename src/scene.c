@@ -591,8 +591,22 @@ int scene_set(Scene *s, const char *assignment, NsError *err) {
   return NS_OK;
 }
 
+int scene_check_steps(const Scene *s, NsError *err) {
+  if (!s->membrane.enabled) return NS_OK;
+  const double steps = (s->scene.t_end_ms + s->numerics.settle_ms) / (s->numerics.dt_us * 1e-3);
+  if (steps > s->numerics.max_steps) {
+    ns_err(err, "scene: (t_end_ms + settle_ms) / dt_us = (%g + %g) ms / %g us = %.3g membrane "
+            "steps, more than [numerics] max_steps = %.3g (a larger dt_us, or raise max_steps "
+            "if this is meant)", s->scene.t_end_ms, s->numerics.settle_ms, s->numerics.dt_us,
+            steps, s->numerics.max_steps);
+    return NS_ERR_INPUT;
+  }
+  return NS_OK;
+}
+
 int scene_validate(const Scene *s, NsError *err) {
   const char *w = "scene: ";
+  if (scene_check_steps(s, err)) return NS_ERR_INPUT;
   if (s->load.off_ms < s->load.on_ms) {
     ns_err(err, "%s[load] off_ms = %g is before on_ms = %g", w, s->load.off_ms, s->load.on_ms);
     return NS_ERR_INPUT;
@@ -723,9 +737,16 @@ void scene_print(FILE *f, const Scene *s) {
   const NsKey *k = scene_keys(&n);
   const char *sec = "";
   char buf[NS_ERR_MAX * 2];
+  Scene d;
+  scene_defaults(&d);
   for (size_t i = 0; i < n; i++) {
-    if (strcmp(sec, k[i].section)) fprintf(f, "%s[%s]\n", i ? "\n" : "", sec = k[i].section);
     short_value(s, &k[i], buf, sizeof buf);
+    if (k[i].quiet) {
+      char dv[NS_ERR_MAX * 2];
+      short_value(&d, &k[i], dv, sizeof dv);
+      if (!strcmp(dv, buf)) continue;
+    }
+    if (strcmp(sec, k[i].section)) fprintf(f, "%s[%s]\n", i ? "\n" : "", sec = k[i].section);
     fprintf(f, "%s = %s\n", k[i].key, buf);
   }
 }

@@ -7,6 +7,8 @@
 #include "nervesim/scene.h"
 
 #define OFF(field) offsetof(Scene, field)
+/* NsKey.quiet is given only where set (the rows without it mean 0) */
+#pragma GCC diagnostic ignored "-Wmissing-field-initializers"
 #define BIG 1e300
 
 static const NsKey KEYS[] = {
@@ -259,6 +261,11 @@ static const NsKey KEYS[] = {
      "implicit, cn or trbdf2; with cn or trbdf2 second order, cn being the Hines/NEURON "
      "Crank-Nicolson scheme); auto = linearized with an implicit, cn or trbdf2 cable, else "
      "explicit"},
+    {"numerics", "allow_coarse_dt", NS_KEY_BOOL, OFF(numerics.allow_coarse_dt), "false", 0, 1,
+     NULL, "", "run although dt_us is above the estimated spike rise time (refused otherwise: "
+     "README \"Plausibility checks\")", 1},
+    {"numerics", "max_steps", NS_KEY_DOUBLE, OFF(numerics.max_steps), "1e8", 1, 1e15, NULL, "",
+     "refuse scenes needing more membrane steps ((t_end_ms + settle_ms) / dt_us) than this", 1},
 
     {"output", "probe_interval_ms", NS_KEY_DOUBLE, OFF(output.probe_interval_ms), "0.05", 1e-6,
      1e6, NULL, "ms", "sampling interval of probe time series"},

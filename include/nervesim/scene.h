@@ -125,6 +125,8 @@ typedef struct {
     int fast_kernels;
     int current_coupling; /* explicit|linearized|auto (NS_COUPLING_*) */
     double settle_ms;     /* unstimulated, uncoupled relaxation to rest before t = 0 */
+    int allow_coarse_dt;  /* run although dt_us is above the spike's rise time */
+    double max_steps;     /* refuse scenes needing more membrane steps than this */
   } numerics;
   struct {
     double probe_interval_ms, snapshot_interval_ms;
@@ -145,6 +147,8 @@ typedef struct {
   const char *choices;  /* enum: "a|b|c", index = stored value */
   const char *unit;     /* for the reference table */
   const char *doc;
+  int quiet;            /* printed in the resolved scene (outputs, checkpoints) only when not at
+                           its default: overrides added later leave older outputs' text as it was */
 } NsKey;
 
 /* The schema, in documentation order. */
@@ -164,6 +168,9 @@ int scene_set(Scene *s, const char *assignment, NsError *err);
 /* Cross-key checks (contradictory load, lists of the wrong length, ...). Geometry checks that
  * need the derived bundle are in bundle_create. NS_ERR_INPUT (err names the keys) on error. */
 int scene_validate(const Scene *s, NsError *err);
+/* The membrane step count (t_end_ms + settle_ms) / dt_us against numerics.max_steps (default
+ * 1e8), when the membrane runs. Part of scene_validate. NS_ERR_INPUT naming both on error. */
+int scene_check_steps(const Scene *s, NsError *err);
 
 /* ---- the INI reader shared by scene and sweep files ---- */
 /* Read an INI file whole: a regular file or a pipe (a device such as /dev/zero, a socket:

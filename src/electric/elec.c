@@ -209,6 +209,11 @@ int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
     e->v_patch[i] = e->v[g->patches.fibre[i] * e->cable.ld + g->patches.k[i]];
   membrane_state_set_steady(&e->ms, &e->mp, e->v_patch);
   if ((rc = elec_setup_stimulus(e, s, err))) return rc;
+  if (s->stimulus.kind == NS_STIM_POINT)
+    snprintf(e->stim_text, sizeof e->stim_text, "stimulus.point_nA = %g", s->stimulus.point_nA);
+  else
+    snprintf(e->stim_text, sizeof e->stim_text, "stimulus.amplitude_uA_cm2 = %g",
+             s->stimulus.amplitude_uA_cm2);
   if (e->method == CABLE_EXPLICIT && (rc = cable_check_dt(&e->cable, e->dt, err))) return rc;
   if ((rc = settle(e, s->numerics.settle_ms, err))) return rc;
   return elec_setup_probes(e, s);
@@ -327,6 +332,38 @@ static int membrane_trouble(const Elec *e, double t0, double t1, NsError *err) {
   return NS_ERR_NUMERIC;
 }
 
+/* ---- the physiological band (README "Plausibility checks") ----------------------------- *
+ * A finite V beyond +-ELEC_V_BAND_MV is no membrane's: reported as a fault with its place, like
+ * the non-finite values above. One max over the nodes per step (nf x nz, far below the
+ * membrane's cost); the place is looked for only when it fails. stim: the stimulus was on. */
+static int voltage_band(const Elec *e, double t0, double t1, int stim, NsError *err) {
+  const ptrdiff_t ld = e->cable.ld;
+  double worst = 0;
+  for (int f = 0; f < e->cable.nf; f++)
+    for (int k = 0; k < e->nz; k++) worst = fmax(worst, fabs(e->v[f * ld + k]));
+  if (!(worst > ELEC_V_BAND_MV) || !isfinite(worst)) return NS_OK; /* NaN: the cable's report */
+  for (int f = 0; f < e->cable.nf; f++)
+    for (int k = 0; k < e->nz; k++) {
+      const double v = e->v[f * ld + k];
+      if (!(fabs(v) > ELEC_V_BAND_MV)) continue;
+      char cause[384];
+      if (stim)
+        snprintf(cause, sizeof cause, "likely cause: the stimulus is too strong (%s, on in this "
+                 "step; a spike needs tens of uA/cm^2), or the step too large (numerics.dt_us = "
+                 "%g)", e->stim_text, e->dt * 1e3);
+      else
+        snprintf(cause, sizeof cause, "likely cause: the step is too large for the membrane "
+                 "(numerics.dt_us = %g; see the rise-time check in `nervesim info`), or an "
+                 "earlier too strong stimulus (%s)", e->dt * 1e3, e->stim_text);
+      ns_err(err, "cable: V = %.4g mV outside the physiological band [-%g, %g] mV in the step "
+             "from t = %.6g to %.6g ms, at fibre #%d, slice %d (z = %.4g um); %s", v,
+             ELEC_V_BAND_MV, ELEC_V_BAND_MV, t0, t1, f + 1, k,
+             1e6 * (e->g->grid.zn[k] + e->g->grid.zn[k + 1]) / 2, cause);
+      return NS_ERR_NUMERIC;
+    }
+  return NS_OK;
+}
+
 /* The loop owns time; the step covers exactly [t, t1]. Its own dt when t1 - t is dt to
  * round-off (the arithmetic of a full step stays bit-identical however t was formed: 1e-9 dt,
  * widened by a few ulps of t1 for long runs where n dt itself carries that error), else the
@@ -379,6 +416,7 @@ int elec_step(Elec *e, double t, double t1, NsTimers *tm, NsError *err) {
     ns_err(err, "at t = %.6g ms: %s", t, m);
     return rc;
   }
+  if ((rc = voltage_band(e, t, t + dt, on, err))) return rc;
   if (rl2) { /* Strang: the second half of the gate step at the new V */
     ns_timer_start(tm, tmem);
     gather_patch_voltage(p->n, p->fibre, p->k, ld, e->v, e->v_patch);

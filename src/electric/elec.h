@@ -55,6 +55,22 @@ double elec_dt_ms(const Elec *e);
 /* Write or read the evolving state (checkpoint table under /state/elec). */
 int elec_state_io(Elec *e, CkptIO *io);
 
+/* ---- plausibility of the membrane step (elec_scene.c, README "Plausibility checks") ---- */
+/* The scene's active membrane (unstrained, AC = 0), space-clamped: rest, the fastest gate time
+ * constant there, and the action potential after a 20 mV kick (rise = (V_peak - V_rest) / max
+ * dV/dt). NAN where there is none (no stable rest; inexcitable: rise_ms). */
+typedef struct {
+  double v_rest_mV, tau_fast_ms, v_peak_mV, dvdt_max_mV_ms, rise_ms;
+} ElecTimeScales;
+ElecTimeScales elec_time_scales(const Scene *s);
+#define ELEC_DT_WARN_RISE 0.05 /* warn when dt exceeds this fraction of the rise time */
+#define ELEC_DT_WARN_TAU 0.1   /* ... or this fraction of the fastest gate time constant */
+#define ELEC_V_BAND_MV 1000.0  /* |V| beyond this is a fault (stimulus or step too large); the
+                                  squid axon reference passes 300 mV at its point-stimulated end */
+/* dt above the rise time: NS_ERR_INPUT unless numerics.allow_coarse_dt; above the warning
+ * fractions: one line on warn (NULL: none). Part of elec_check. */
+int elec_check_dt(const Scene *s, FILE *warn, NsError *err);
+
 /* ---- scene -> module parameters (elec_scene.c), exposed for tests/test_elec_defaults.c --- */
 /* The scene's stored enum values mapped by name to the modules' enums; NS_ERR_INPUT (and
  * the key in err) for a value with no counterpart. */

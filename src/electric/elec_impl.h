@@ -33,6 +33,7 @@ struct Elec {
   double *spike_times;            /* [probe][SPIKE_CAP] */
   CableCvProbe *cv;
   long steps;
+  char stim_text[96];             /* the stimulus strength as the scene gives it, for faults */
 };
 
 /* Area-weighted slice values: channel densities, gates, reversal potentials. */

@@ -83,6 +83,65 @@ int elec_check(const Scene *s, const Geometry *g, NsError *err) {
             s->numerics.dt_us, s->scene.t_end_ms);
     return NS_ERR_INPUT;
   }
+  return elec_check_dt(s, stderr, err);
+}
+
+ElecTimeScales elec_time_scales(const Scene *s) {
+  MembraneParams mp;
+  elec_membrane_params(&mp, s);
+  MembranePatch pt = {.gNa = s->membrane.gNa_mS_cm2, .gK = s->membrane.gK_mS_cm2,
+                      .gL = s->membrane.gL_mS_cm2, .cm = s->membrane.cm_uF_cm2};
+  ElecTimeScales ts = {NAN, NAN, NAN, NAN, NAN};
+  membrane_patch_init_rest(&pt, &mp);
+  if (!isfinite(pt.V_mV)) return ts;
+  ts.v_rest_mV = pt.V_mV;
+  MembraneRates r = membrane_rates(pt.V_mV);
+  const double phi = mp.phi_T;
+  double tm = 1 / (phi * (r.am + r.bm)), th = 1 / (phi * (r.ah + r.bh)),
+         tn = 1 / (phi * (r.an + r.bn));
+  ts.tau_fast_ms = fmin(tm, fmin(th, tn));
+  /* the upstroke after a 20 mV kick, RL gates at 1/1000 of the 6.3 degC time scale */
+  const double h = 1e-3 / phi;
+  double vmax = pt.V_mV, dvmax = 0, v0 = pt.V_mV;
+  pt.V_mV += 20;
+  for (long i = 0; i < (long)(20 / (phi * h)); i++) {
+    double v = pt.V_mV;
+    if (membrane_patch_advance(&pt, &mp, MEMBRANE_GATES_RL, h, 0.0)) return ts;
+    double dv = (pt.V_mV - v) / h;
+    if (dv > dvmax) dvmax = dv;
+    if (pt.V_mV > vmax) vmax = pt.V_mV;
+    if (pt.V_mV < vmax - 10) break; /* past the peak */
+  }
+  if (vmax - v0 < 50 || !(dvmax > 0)) return ts; /* no action potential: nothing to resolve */
+  ts.v_peak_mV = vmax;
+  ts.dvdt_max_mV_ms = dvmax;
+  ts.rise_ms = (vmax - v0) / dvmax;
+  return ts;
+}
+
+int elec_check_dt(const Scene *s, FILE *warn, NsError *err) {
+  const ElecTimeScales ts = elec_time_scales(s);
+  const double dt = s->numerics.dt_us * 1e-3;
+  if (isfinite(ts.rise_ms) && dt > ts.rise_ms && !s->numerics.allow_coarse_dt) {
+    ns_err(err, "[numerics] dt_us = %g is longer than the action potential's rise time, %.3g "
+            "us ((V_peak - V_rest) / max dV/dt = (%.3g - %.3g) mV / %.3g mV/ms of this "
+            "membrane at %g degC): the spike cannot be resolved (peak and speed wrong). Use "
+            "dt_us <= %.2g; numerics.allow_coarse_dt = true runs it anyway", s->numerics.dt_us,
+            ts.rise_ms * 1e3, ts.v_peak_mV, ts.v_rest_mV, ts.dvdt_max_mV_ms,
+            s->membrane.temperature_C, ELEC_DT_WARN_RISE * ts.rise_ms * 1e3);
+    return NS_ERR_INPUT;
+  }
+  if (!warn) return NS_OK;
+  if (isfinite(ts.rise_ms) && dt > ELEC_DT_WARN_RISE * ts.rise_ms)
+    fprintf(warn, "nervesim: warning: [numerics] dt_us = %g is %.2g of the action potential's "
+            "rise time (%.3g us; warned above %g): the spike peak and timing are "
+            "under-resolved\n", s->numerics.dt_us, dt / ts.rise_ms, ts.rise_ms * 1e3,
+            ELEC_DT_WARN_RISE);
+  else if (isfinite(ts.tau_fast_ms) && dt > ELEC_DT_WARN_TAU * ts.tau_fast_ms)
+    fprintf(warn, "nervesim: warning: [numerics] dt_us = %g is %.2g of the fastest gate time "
+            "constant at rest (%.3g us at V = %.3g mV, %g degC; warned above %g)\n",
+            s->numerics.dt_us, dt / ts.tau_fast_ms, ts.tau_fast_ms * 1e3, ts.v_rest_mV,
+            s->membrane.temperature_C, ELEC_DT_WARN_TAU);
   return NS_OK;
 }
 
