@@ -45,6 +45,7 @@ typedef struct {
   const char *path;
   char last_section[128], last_name[128]; /* continuation lines append to this key */
   unsigned seen;             /* [sweep] keys given: base, out_dir, set, order */
+  int err_line;              /* the line of the first error */
 } Sweep;
 
 /* Level labels name output files: the scene.name rule (a file stem of _-.+ and alphanumerics). */
@@ -61,7 +62,7 @@ static int sweep_fail(Sweep *w, const char *fmt, const char *a, const char *b) {
   char m[900];
   snprintf(m, sizeof m, fmt, a, b);
   snprintf(w->err, sizeof w->err, "%s:%d: %s", w->path, w->rd.line, m);
-  w->failed = 1;
+  w->failed = 1, w->err_line = w->rd.line;
   return 0;
 }
 
@@ -407,7 +408,7 @@ int cmd_sweep(const SweepArgs *c, const char *self) {
   rc = ns_ini_parse_text(&w->rd, sweep_handler, w);
   free(text);
   if (w->failed || rc) {
-    if (rc > 0 && (!w->failed || rc < w->rd.line))
+    if (rc > 0 && (!w->failed || rc < w->err_line)) /* the first error stands */
       fprintf(stderr, "nervesim sweep: %s:%d: syntax error (expected [section] or key = value)\n",
               path, rc);
     else if (w->failed) fprintf(stderr, "nervesim sweep: %s\n", w->err);
