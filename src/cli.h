@@ -76,12 +76,14 @@ int cmd_report(const ReportArgs *c);
 int cmd_sweep(const SweepArgs *c, const char *self);
 
 /* What `run` settles before it builds anything: the scene (file + --set, or the checkpoint's),
- * the output and checkpoint paths, and that no unfinished run's checkpoint is in the way. It
- * reads the scene and checkpoint files and writes nothing. 0 or an exit code (printed). */
+ * the output, XDMF and checkpoint paths (io_check_output_path: regular files or nothing, in
+ * writable directories; symbolic links resolved, c->out then points at out), and that no
+ * unfinished run's checkpoint is in the way. It reads the scene and checkpoint files and
+ * writes nothing. 0 or an exit code (printed). */
 typedef struct {
   Scene s;
   hid_t ck; /* the open checkpoint (--resume), or H5I_INVALID_HID */
-  char ck_out[4096], ckpt[4200], default_out[NS_STR_MAX + 8];
+  char ck_out[4096], ckpt[4200], default_out[NS_STR_MAX + 8], out[4096];
 } RunSetup;
 int cmd_run_setup(RunArgs *c, RunSetup *r);
 void cmd_run_setup_free(RunSetup *r);

@@ -135,6 +135,21 @@ static int report_stop(const RunArgs *c, const char *self, const char *out, cons
   return 128 + res->stop_signal;
 }
 
+/* io_check_output_path, printing the refusal (an exit code) or that a link was resolved. */
+static int check_path(const char *path, int force, const char *what, char *res, size_t len) {
+  NsError err = {{0}};
+  int link;
+  int rc = io_check_output_path(path, force, what, res, len, &link, &err);
+  if (rc) {
+    fprintf(stderr, "nervesim: %s\n", err.msg);
+    return cli_exit_code(rc);
+  }
+  if (link)
+    fprintf(stderr, "nervesim: %s is a symbolic link: the %s is written to its target %s\n", path,
+            what, res);
+  return 0;
+}
+
 void cmd_run_setup_free(RunSetup *r) {
   if (r->ck >= 0) H5Fclose(r->ck);
   r->ck = H5I_INVALID_HID;
@@ -163,8 +178,37 @@ int cmd_run_setup(RunArgs *c, RunSetup *r) {
     snprintf(r->default_out, sizeof r->default_out, "%s.h5", r->s.scene.name);
     c->out = r->default_out;
   }
-  ckpt_path_for(c->out, r->ckpt, sizeof r->ckpt);
+  if ((rc = check_path(c->out, c->force, "output", r->out, sizeof r->out))) return rc;
+  c->out = r->out;
+  if (r->s.output.xdmf) {
+    char x[4200], xr[4200];
+    output_xdmf_path(c->out, x, sizeof x);
+    if ((rc = check_path(x, 1, "XDMF sidecar", xr, sizeof xr))) return rc;
+  }
+  char ck[4200];
+  ckpt_path_for(c->out, ck, sizeof ck);
+  if ((rc = check_path(ck, 1, "checkpoint", r->ckpt, sizeof r->ckpt))) return rc;
   return check_old_checkpoint(c, r->ckpt);
+}
+
+/* Room for the output on its file system: refused when the free space is below the size
+ * estimate (a lower bound: the run could not finish; --force does not change that, the file
+ * it replaces stays until the new one is complete), a warning when below twice that.
+ * 0 or an exit code (printed). */
+static int check_space(const char *out, const Scene *s, const Geometry *g) {
+  double need = output_size_estimate(s, g), avail = io_free_bytes(out);
+  if (avail < 0) return 0; /* unknown */
+  if (avail < need) {
+    fprintf(stderr, "nervesim: %s: not enough free space: the output needs at least %.0f "
+            "bytes (%.1f MiB), its file system has %.0f bytes (%.1f MiB) free; free some space "
+            "or write elsewhere\n", out, need, need / 1048576.0, avail, avail / 1048576.0);
+    return NS_EXIT_IO;
+  }
+  if (avail < 2 * need)
+    fprintf(stderr, "nervesim: warning: %s: little free space: the output needs at least %.0f "
+            "bytes (%.1f MiB, more with probes and checkpoints), its file system has %.0f "
+            "bytes (%.1f MiB) free\n", out, need, need / 1048576.0, avail, avail / 1048576.0);
+  return 0;
 }
 
 int cmd_run(const RunArgs *cp, const char *self) {
@@ -202,12 +246,16 @@ int cmd_run(const RunArgs *cp, const char *self) {
     rc = cli_exit_code(rc);
     goto done;
   }
+  if ((rc = check_space(c.out, sp, &g))) {
+    geometry_destroy(&g);
+    goto done;
+  }
   if (!c.quiet) sim_describe(stdout, sp, &g);
   NsH5 h;
-  if (io_create(&h, c.out, c.force, &err)) {
+  if ((rc = io_create(&h, c.out, c.force, &err))) {
     fprintf(stderr, "nervesim: %s\n", err.msg);
     geometry_destroy(&g);
-    rc = NS_EXIT_IO;
+    rc = cli_exit_code(rc);
     goto done;
   }
   NsSummary sum;
@@ -227,9 +275,12 @@ int cmd_run(const RunArgs *cp, const char *self) {
   int xdmf = !rc && sp->output.xdmf;
   if (xdmf && output_write_xdmf(c.out, h.file, &g, &err)) rc = NS_ERR_IO;
   if (!rc && io_commit(&h, &err)) rc = NS_ERR_IO;
-  if (rc) io_abort(&h);
-  if (rc && xdmf && access(c.out, F_OK)) /* no sidecar pointing at a file that is not there */
-    output_remove_xdmf(c.out);
+  if (rc) { /* nothing replaced: the temporary files go, an earlier output stays as it was */
+    io_abort(&h);
+    if (xdmf) output_abort_xdmf(c.out);
+  } else if (xdmf && output_commit_xdmf(c.out, &err)) {
+    rc = NS_ERR_IO;
+  }
   ns_timer_stop(&timers, to);
   summary_free(&sum);
   geometry_destroy(&g);
@@ -237,6 +288,9 @@ int cmd_run(const RunArgs *cp, const char *self) {
     rc = report_stop(&c, self, c.out, &res, ckpt);
   } else if (rc) {
     fprintf(stderr, "nervesim: %s\n", err.msg);
+    if (rc == NS_ERR_IO)
+      fprintf(stderr, "nervesim: %s was not written (no temporary file is left)%s\n", c.out,
+              access(c.out, F_OK) ? "" : "; the earlier file there is unchanged");
     if (res.ckpt) /* a fault: the last good state stays where it is */
       fprintf(stderr, "nervesim: the last good checkpoint (t = %.6g ms) is kept in %s\n",
               res.ckpt_t_ms, res.ckpt);

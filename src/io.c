@@ -7,6 +7,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 static void quiet_hdf5(void) { H5Eset_auto2(H5E_DEFAULT, NULL, NULL); }
@@ -19,24 +21,256 @@ static const char *fname(hid_t id, char *buf, size_t len) {
   return buf;
 }
 
+/* ---- the system's reason --------------------------------------------------------------- */
+
+const char *io_reason(int e, char *buf, size_t len) {
+  switch (e) {
+  case 0: snprintf(buf, len, "no system error was reported (disk full?)"); break;
+  case ENOSPC: snprintf(buf, len, "disk full (%s)", strerror(e)); break;
+#ifdef EDQUOT
+  case EDQUOT: snprintf(buf, len, "disk full: the disk quota is used up (%s)", strerror(e)); break;
+#endif
+  case EFBIG: snprintf(buf, len, "file too large for the file system or the file size limit "
+                       "(%s)", strerror(e)); break;
+  default: snprintf(buf, len, "%s", strerror(e)); break;
+  }
+  return buf;
+}
+
+static herr_t walk_errno(unsigned n, const H5E_error2_t *e, void *data) {
+  (void)n;
+  int *out = data;
+  const char *p = e->desc ? strstr(e->desc, "errno = ") : NULL;
+  if (p && !*out) *out = atoi(p + 8);
+  return 0;
+}
+
+/* The system error behind the HDF5 failure just reported: HDF5's file drivers record errno in
+ * the error stack ("errno = 28, error message = ..."), else errno as the call left it (the
+ * caller zeroes it first), else 0. Call right after the failing call: the next HDF5 call
+ * resets the stack. */
+static int h5_errno(int saved) {
+  int e = 0;
+  H5Ewalk2(H5E_DEFAULT, H5E_WALK_DOWNWARD, walk_errno, &e);
+  H5Eclear2(H5E_DEFAULT);
+  return e > 0 ? e : saved;
+}
+
+/* ---- the fault-injection test hook (io.h) ---------------------------------------------- */
+
+enum { F_CREATE, F_WRITE, F_COMMIT, F_FSYNC, F_RENAME, F_N };
+static const char *const fault_names[F_N] = {"create", "write", "commit", "fsync", "rename"};
+static struct {
+  int parsed;
+  long at[F_N], count[F_N];
+  int err[F_N];
+  double free_bytes; /* < 0: not faked */
+} flt = {.free_bytes = -1};
+
+static int errno_named(const char *s, size_t n) {
+  static const struct { const char *name; int e; } t[] = {
+      {"ENOSPC", ENOSPC}, {"EIO", EIO}, {"EROFS", EROFS}, {"EACCES", EACCES},
+      {"EFBIG", EFBIG},   {"EPERM", EPERM},
+#ifdef EDQUOT
+      {"EDQUOT", EDQUOT},
+#endif
+  };
+  for (size_t i = 0; i < sizeof t / sizeof t[0]; i++)
+    if (strlen(t[i].name) == n && !strncmp(s, t[i].name, n)) return t[i].e;
+  return 0;
+}
+
+static void fault_parse(void) {
+  if (flt.parsed) return;
+  flt.parsed = 1;
+  const char *env = getenv("NERVESIM_IO_FAIL");
+  if (!env || !*env) return;
+  for (const char *p = env; *p;) {
+    size_t n = strcspn(p, ","), op = strcspn(p, ":@,");
+    const char *q = p + op;
+    int ok = 0;
+    if (op == 4 && !strncmp(p, "free", 4) && *q == ':') {
+      char *e;
+      flt.free_bytes = strtod(q + 1, &e);
+      ok = e > q + 1 && (*e == ',' || !*e) && flt.free_bytes >= 0;
+    }
+    for (int f = 0; f < F_N && !ok; f++) {
+      if (strlen(fault_names[f]) != op || strncmp(p, fault_names[f], op)) continue;
+      long at = 1;
+      char *e = (char *)q;
+      if (*q == ':') at = strtol(q + 1, &e, 10);
+      int er = ENOSPC;
+      if (*e == '@') {
+        size_t m = strcspn(e + 1, ",");
+        er = errno_named(e + 1, m);
+        e += 1 + m;
+      }
+      if (at >= 1 && er && (*e == ',' || !*e)) flt.at[f] = at, flt.err[f] = er, ok = 1;
+    }
+    if (!ok) {
+      fprintf(stderr, "nervesim: warning: NERVESIM_IO_FAIL: '%.*s' not understood (a test "
+              "hook: OP[:N][@ERRNO] with OP create, write, commit, fsync, rename, or free:BYTES)"
+              "\n", (int)n, p);
+    }
+    p += n;
+    if (*p == ',') p++;
+  }
+}
+
+/* True (errno set) when the hook makes this operation fail. */
+static int fault(int op) {
+  fault_parse();
+  if (!flt.at[op] || ++flt.count[op] != flt.at[op]) return 0;
+  errno = flt.err[op];
+  return 1;
+}
+
+/* ---- output paths ---------------------------------------------------------------------- */
+
+static const char *kind(mode_t m) {
+  if (S_ISDIR(m)) return "a directory";
+  if (S_ISCHR(m)) return "a character device";
+  if (S_ISBLK(m)) return "a block device";
+  if (S_ISFIFO(m)) return "a FIFO (named pipe)";
+  if (S_ISSOCK(m)) return "a socket";
+  if (S_ISLNK(m)) return "a symbolic link";
+  return "not a regular file";
+}
+
+/* Follows path's symbolic links (the last component; relative targets are relative to the
+ * link's directory) into out, *links counting them. 0, or an errno (ELOOP, ENAMETOOLONG,
+ * readlink's). */
+static int resolve_links(const char *path, char *out, size_t len, int *links) {
+  char cur[4096], link[4096], d[4096];
+  *links = 0;
+  if ((size_t)snprintf(cur, sizeof cur, "%s", path) >= sizeof cur) return ENAMETOOLONG;
+  for (;;) {
+    struct stat st;
+    if (lstat(cur, &st) || !S_ISLNK(st.st_mode)) break;
+    if (*links == 40) return ELOOP;
+    ssize_t n = readlink(cur, link, sizeof link - 1);
+    if (n < 0) return errno;
+    link[n] = 0;
+    int w;
+    if (link[0] == '/' || !strchr(cur, '/')) {
+      w = snprintf(cur, sizeof cur, "%s", link);
+    } else {
+      snprintf(d, sizeof d, "%s", cur);
+      w = snprintf(cur, sizeof cur, "%s/%s", dirname(d), link);
+    }
+    if (w < 0 || (size_t)w >= sizeof cur) return ENAMETOOLONG;
+    ++*links;
+  }
+  if ((size_t)snprintf(out, len, "%s", cur) >= len) return ENAMETOOLONG;
+  return 0;
+}
+
+void io_resolve_path(const char *path, char *out, size_t len) {
+  int links;
+  if (resolve_links(path, out, len, &links)) snprintf(out, len, "%s", path);
+}
+
+int io_check_output_path(const char *path, int force, const char *what, char *resolved,
+                         size_t len, int *is_link, NsError *err) {
+  char res[4096], tmp[4160], d[4096], r[256];
+  struct stat st;
+  if (!what) what = "file";
+  *is_link = 0;
+  if (!path || !*path) {
+    ns_err(err, "the %s path is empty", what);
+    return NS_ERR_INPUT;
+  }
+  size_t n = strlen(path);
+  if (n >= sizeof res - 16 || n >= len) {
+    ns_err(err, "%s: %s path too long", path, what);
+    return NS_ERR_INPUT;
+  }
+  if (path[n - 1] == '/') {
+    ns_err(err, "%s: names a directory (it ends in '/'); the %s must be a file", path, what);
+    return NS_ERR_INPUT;
+  }
+  int e = resolve_links(path, res, sizeof res - 16, is_link);
+  if (e) {
+    ns_err(err, "%s: cannot follow the symbolic link: %s", path, io_reason(e, r, sizeof r));
+    return NS_ERR_INPUT;
+  }
+  *is_link = *is_link > 0;
+  if (!lstat(res, &st)) {
+    if (!S_ISREG(st.st_mode)) {
+      if (*is_link)
+        ns_err(err, "%s: a symbolic link to %s, which is %s; --force replaces only regular "
+               "files: refusing to write the %s there", path, res, kind(st.st_mode), what);
+      else
+        ns_err(err, "%s: is %s, not a regular file; refusing to write the %s there (--force "
+               "replaces only regular files)", path, kind(st.st_mode), what);
+      return NS_ERR_INPUT;
+    }
+    if (!force) {
+      ns_err(err, "%s: exists; refusing to overwrite it (use --force)", path);
+      return NS_ERR_INPUT;
+    }
+  } else if (errno != ENOENT && errno != ENOTDIR) {
+    ns_err(err, "%s: cannot examine the %s path: %s", path, what, io_reason(errno, r, sizeof r));
+    return NS_ERR_IO;
+  }
+  snprintf(tmp, sizeof tmp, "%s.tmp", res);
+  if (!lstat(tmp, &st) && !S_ISREG(st.st_mode)) {
+    ns_err(err, "%s: is %s; it is the temporary name the %s %s is written under, and only a "
+           "regular file there is replaced", tmp, kind(st.st_mode), what, res);
+    return NS_ERR_INPUT;
+  }
+  snprintf(d, sizeof d, "%s", res);
+  const char *dir = dirname(d);
+  if (stat(dir, &st)) {
+    ns_err(err, "%s: the %s's directory %s: %s", res, what, dir, io_reason(errno, r, sizeof r));
+    return NS_ERR_IO;
+  }
+  if (!S_ISDIR(st.st_mode)) {
+    ns_err(err, "%s: %s is %s, not a directory", res, dir, kind(st.st_mode));
+    return NS_ERR_IO;
+  }
+  if (access(dir, W_OK | X_OK)) {
+    ns_err(err, "%s: cannot write the %s into the directory %s: %s", res, what, dir,
+           io_reason(errno, r, sizeof r));
+    return NS_ERR_IO;
+  }
+  snprintf(resolved, len, "%s", res);
+  return NS_OK;
+}
+
+double io_free_bytes(const char *path) {
+  fault_parse();
+  if (flt.free_bytes >= 0) return flt.free_bytes;
+  char d[4096];
+  struct statvfs v;
+  snprintf(d, sizeof d, "%s", path);
+  if (statvfs(dirname(d), &v) || v.f_blocks == 0) return -1; /* 0 blocks: no real answer */
+  return (double)(geteuid() == 0 ? v.f_bfree : v.f_bavail) * (double)v.f_frsize;
+}
+
+/* ---- writing ---------------------------------------------------------------------------- */
+
 int io_create(NsH5 *h, const char *path, int force, NsError *err) {
   quiet_hdf5();
   memset(h, 0, sizeof *h);
   h->file = H5I_INVALID_HID;
-  if (strlen(path) >= sizeof h->path) {
-    ns_err(err, "%s: output path too long", path);
-    return NS_ERR_INPUT;
+  char res[4096], r[256];
+  int link;
+  int rc = io_check_output_path(path, force, NULL, res, sizeof res, &link, err);
+  if (rc) return rc;
+  snprintf(h->path, sizeof h->path, "%s", res);
+  snprintf(h->tmp, sizeof h->tmp, "%s.tmp", res);
+  errno = 0;
+  if (fault(F_CREATE)) {
+    h->file = H5I_INVALID_HID;
+  } else {
+    h->file = H5Fcreate(h->tmp, H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+    if (h->file < 0) errno = h5_errno(errno);
   }
-  if (!force && access(path, F_OK) == 0) {
-    ns_err(err, "%s: exists; refusing to overwrite it (use --force)", path);
-    return NS_ERR_INPUT;
-  }
-  snprintf(h->path, sizeof h->path, "%s", path);
-  snprintf(h->tmp, sizeof h->tmp, "%s.tmp", path);
-  h->file = H5Fcreate(h->tmp, H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
   if (h->file < 0) {
-    ns_err(err, "%s: cannot create the output file (%s): check that the directory exists and "
-            "is writable", h->tmp, strerror(errno));
+    ns_err(err, "%s: cannot create the file: %s", h->tmp, io_reason(errno, r, sizeof r));
+    unlink(h->tmp);
+    h->tmp[0] = 0;
     return NS_ERR_IO;
   }
   return NS_OK;
@@ -57,20 +291,25 @@ static int sync_path(const char *path, int dir) { /* NS_ERR_IO with errno set on
 }
 
 int io_commit(NsH5 *h, NsError *err) {
-  if (H5Fflush(h->file, H5F_SCOPE_GLOBAL) < 0 || H5Fclose(h->file) < 0) {
-    h->file = H5I_INVALID_HID;
-    ns_err(err, "%s: writing failed (disk full?); the partial file was removed", h->tmp);
-    unlink(h->tmp);
-    return NS_ERR_IO;
+  const char *step = NULL;
+  char r[256];
+  int e = 0;
+  errno = 0;
+  if (fault(F_COMMIT)) {
+    step = "flushing it to disk", e = errno;
+  } else if (H5Fflush(h->file, H5F_SCOPE_GLOBAL) < 0) {
+    step = "flushing it to disk", e = h5_errno(errno);
   }
+  errno = 0;
+  if (H5Fclose(h->file) < 0 && !step) step = "closing it", e = h5_errno(errno);
   h->file = H5I_INVALID_HID;
-  if (sync_path(h->tmp, 0)) {
-    ns_err(err, "%s: fsync failed (%s); the partial file was removed", h->tmp, strerror(errno));
-    unlink(h->tmp);
-    return NS_ERR_IO;
+  if (!step) {
+    if (fault(F_FSYNC) || sync_path(h->tmp, 0)) step = "fsync", e = errno;
+    else if (fault(F_RENAME) || rename(h->tmp, h->path)) step = "renaming it into place", e = errno;
   }
-  if (rename(h->tmp, h->path)) {
-    ns_err(err, "%s: cannot rename to %s: %s", h->tmp, h->path, strerror(errno));
+  if (step) {
+    ns_err(err, "%s: %s failed: %s; the partial file was removed", h->tmp, step,
+           io_reason(e, r, sizeof r));
     unlink(h->tmp);
     return NS_ERR_IO;
   }
@@ -88,12 +327,14 @@ int io_group(hid_t file, const char *group, NsError *err) {
   if (!strcmp(group, "/") || io_exists(file, group)) return NS_OK;
   hid_t lcpl = H5Pcreate(H5P_LINK_CREATE);
   H5Pset_create_intermediate_group(lcpl, 1);
+  errno = 0;
   hid_t g = H5Gcreate2(file, group, lcpl, H5P_DEFAULT, H5P_DEFAULT);
+  int e = g < 0 ? h5_errno(errno) : 0;
   H5Pclose(lcpl);
   if (g < 0) {
-    char fn[4160];
-    ns_err(err, "%s: cannot create group %s (disk full, or a dataset of that name?)",
-           fname(file, fn, sizeof fn), group);
+    char fn[4160], r[256];
+    ns_err(err, "%s: cannot create group %s: %s", fname(file, fn, sizeof fn), group,
+           e ? io_reason(e, r, sizeof r) : "a dataset of that name, or disk full?");
     return NS_ERR_IO;
   }
   H5Gclose(g);
@@ -103,23 +344,26 @@ int io_group(hid_t file, const char *group, NsError *err) {
 static int write_nd(hid_t file, const char *dset, hid_t mem_type, hid_t file_type,
                     const void *v, int rank, const hsize_t *dims, const char *unit,
                     NsError *err) {
-  char fn[4160];
+  char fn[4160], r[256];
   hid_t lcpl = H5Pcreate(H5P_LINK_CREATE);
   H5Pset_create_intermediate_group(lcpl, 1);
   hid_t space = H5Screate_simple(rank, dims, NULL);
+  errno = 0;
   hid_t d = H5Dcreate2(file, dset, file_type, space, lcpl, H5P_DEFAULT, H5P_DEFAULT);
-  int rc = NS_ERR_IO;
+  int rc = NS_ERR_IO, e = d < 0 ? h5_errno(errno) : 0;
   if (d < 0) {
-    ns_err(err, "%s: cannot create dataset %s (%s)", fname(file, fn, sizeof fn), dset,
-           io_exists(file, dset) ? "it exists already" : "disk full?");
+    ns_err(err, "%s: cannot create dataset %s: %s", fname(file, fn, sizeof fn), dset,
+           io_exists(file, dset) ? "it exists already" : io_reason(e, r, sizeof r));
   } else {
     size_t total = 1;
     for (int i = 0; i < rank; i++) total *= dims[i];
-    rc = (total == 0 || H5Dwrite(d, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, v) >= 0) ? NS_OK
-                                                                                     : NS_ERR_IO;
+    errno = 0;
+    if (fault(F_WRITE)) e = errno;
+    else if (total && H5Dwrite(d, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, v) < 0) e = h5_errno(errno);
+    else rc = NS_OK;
     if (rc)
-      ns_err(err, "%s: writing dataset %s (%zu values) failed (disk full?)",
-             fname(file, fn, sizeof fn), dset, total);
+      ns_err(err, "%s: writing dataset %s (%zu values) failed: %s", fname(file, fn, sizeof fn),
+             dset, total, io_reason(e, r, sizeof r));
     H5Dclose(d);
   }
   H5Sclose(space);
@@ -168,11 +412,15 @@ static int attr_write(hid_t file, const char *obj, const char *name, hid_t file_
   }
   hid_t space = H5Screate(H5S_SCALAR);
   if (H5Aexists(o, name) > 0) H5Adelete(o, name);
+  errno = 0;
   hid_t a = H5Acreate2(o, name, file_type, space, H5P_DEFAULT, H5P_DEFAULT);
   int rc = (a >= 0 && H5Awrite(a, mem_type, value) >= 0) ? NS_OK : NS_ERR_IO;
-  if (rc)
-    ns_err(err, "%s: writing attribute %s of %s failed (disk full?)", fname(file, fn, sizeof fn),
-           name, obj);
+  if (rc) {
+    char r[256];
+    int e = h5_errno(errno);
+    ns_err(err, "%s: writing attribute %s of %s failed: %s", fname(file, fn, sizeof fn), name,
+           obj, io_reason(e, r, sizeof r));
+  }
   if (a >= 0) H5Aclose(a);
   H5Sclose(space);
   H5Oclose(o);

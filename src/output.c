@@ -3,6 +3,7 @@
 
 #include "nervesim/common.h"
 
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -123,4 +124,18 @@ int output_write_summary(hid_t f, const NsSummary *s, NsError *err) {
   }
   if (!rc) rc = io_attr_str(f, "/summary", "columns", cols, err);
   return rc;
+}
+
+double output_size_estimate(const Scene *s, const Geometry *g) {
+  const Grid *gr = &g->grid;
+  double nc = (double)gr->ncell, nn = (double)gr->nnode, np = (double)g->patches.n;
+  double nf = g->bundle.nfibre;
+  /* /grid axes, region (u8) and owner (i16); /patches cell, k (i32), fibre (i16), is_node (u8)
+   * and four doubles; /fibres four doubles; /summary the eight geometry columns */
+  double bytes = 8.0 * (gr->nx + gr->ny + gr->nz + 3) + 3 * nc + 43 * np + 32 * nf + 64 * nf;
+  if (!s->membrane.enabled && !s->mechanics.enabled) return bytes; /* no run, no snapshot */
+  double t_end = s->scene.t_end_ms, dt = s->output.snapshot_interval_ms;
+  double nsnap = dt > 0 ? floor(t_end / dt - 1e-9) + 1 : 1; /* t = 0 and each multiple, or the end */
+  double per = (s->membrane.enabled ? 8 * nc : 0) + (s->mechanics.enabled ? 8 * (2 * nc + 3 * nn) : 0);
+  return bytes + nsnap * per;
 }

@@ -52,28 +52,47 @@ static void grid_block(FILE *x, const char *h5, const Grid *g, const char *name,
           g->nz, g->ny, g->nx, h5);
 }
 
-static void xdmf_path(const char *h5_path, char *xpath, size_t n) {
+void output_xdmf_path(const char *h5_path, char *xpath, size_t n) {
   snprintf(xpath, n - 8, "%s", h5_path);
   char *dot = strrchr(xpath, '.');
   if (dot && !strcmp(dot, ".h5")) *dot = 0;
   strcat(xpath, ".xdmf");
 }
 
-void output_remove_xdmf(const char *h5_path) {
-  char xpath[4200];
-  xdmf_path(h5_path, xpath, sizeof xpath);
-  unlink(xpath);
+/* The sidecar's resolved path (through symbolic links) and its temporary name. */
+static void xdmf_paths(const char *h5_path, char *xpath, size_t n, char *tmp, size_t tn) {
+  char x[4200];
+  output_xdmf_path(h5_path, x, sizeof x);
+  io_resolve_path(x, xpath, n);
+  snprintf(tmp, tn, "%s.tmp", xpath);
+}
+
+int output_commit_xdmf(const char *h5_path, NsError *err) {
+  char xpath[4200], tmp[4300], r[256];
+  xdmf_paths(h5_path, xpath, sizeof xpath, tmp, sizeof tmp);
+  if (rename(tmp, xpath)) {
+    ns_err(err, "%s: renaming the XDMF sidecar into place failed: %s (the output %s is "
+           "complete)", tmp, io_reason(errno, r, sizeof r), h5_path);
+    unlink(tmp);
+    return NS_ERR_IO;
+  }
+  return NS_OK;
+}
+
+void output_abort_xdmf(const char *h5_path) {
+  char xpath[4200], tmp[4300];
+  xdmf_paths(h5_path, xpath, sizeof xpath, tmp, sizeof tmp);
+  unlink(tmp);
 }
 
 int output_write_xdmf(const char *h5_path, hid_t f, const Geometry *g, NsError *err) {
-  char xpath[4200], tmp[4300], base[4096];
-  xdmf_path(h5_path, xpath, sizeof xpath);
-  snprintf(tmp, sizeof tmp, "%s.tmp", xpath);
+  char xpath[4200], tmp[4300], base[4096], r[256];
+  xdmf_paths(h5_path, xpath, sizeof xpath, tmp, sizeof tmp);
   snprintf(base, sizeof base, "%s", h5_path);
   const char *h5 = basename(base); /* the sidecar sits beside the file */
   FILE *x = fopen(tmp, "w");
   if (!x) {
-    ns_err(err, "%s: cannot write the XDMF sidecar: %s", tmp, strerror(errno));
+    ns_err(err, "%s: cannot create the XDMF sidecar: %s", tmp, io_reason(errno, r, sizeof r));
     return NS_ERR_IO;
   }
   fprintf(x, "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n  <Domain>\n");
@@ -105,8 +124,12 @@ int output_write_xdmf(const char *h5_path, hid_t f, const Geometry *g, NsError *
   }
   io_free_list(snaps, ns);
   fprintf(x, "  </Domain>\n</Xdmf>\n");
-  if (fclose(x) || rename(tmp, xpath)) {
-    ns_err(err, "%s: cannot write the XDMF sidecar", xpath);
+  errno = 0;
+  int bad = fflush(x) || ferror(x);
+  int e = errno ? errno : EIO;
+  if (fclose(x) && !bad) bad = 1, e = errno;
+  if (bad) {
+    ns_err(err, "%s: writing the XDMF sidecar failed: %s", tmp, io_reason(e, r, sizeof r));
     unlink(tmp);
     return NS_ERR_IO;
   }

@@ -21,9 +21,45 @@ typedef struct {
  * unwritable directory, corrupt file), NS_ERR_INPUT when an object to read is missing or an
  * output may not be replaced, NS_ERR_MEMORY when an allocation fails. */
 
-/* Create path's temporary twin. Refuses to replace an existing path unless force. */
+/* ---- output paths: checked before anything is computed -------------------------------- */
+
+/* Whether path may be written as an output file (the HDF5 output, its XDMF sidecar, a
+ * checkpoint; what names it in messages, NULL for "file"). Refused with NS_ERR_INPUT: an empty
+ * path, one ending in '/', one whose target (after symbolic links) is anything but a regular
+ * file (a directory, device, FIFO, socket: --force replaces only regular files), an existing
+ * regular file unless force, and a temporary twin (path.tmp) that is not a regular file.
+ * Refused with NS_ERR_IO: a parent directory that is missing, not a directory or not
+ * writable (access W_OK: also a read-only file system). resolved gets the path to write: path
+ * itself, or the target of the symbolic link(s) it is (*is_link = 1; a link to a missing file
+ * resolves to that file). */
+int io_check_output_path(const char *path, int force, const char *what, char *resolved,
+                         size_t len, int *is_link, NsError *err);
+/* path with its symbolic links followed (the last component; a missing target is kept as the
+ * path to create); path itself when it is none or on error. */
+void io_resolve_path(const char *path, char *out, size_t len);
+/* Bytes an unprivileged writer may still use on the file system of path's directory
+ * (statvfs), or -1 when that is unknown. */
+double io_free_bytes(const char *path);
+/* The system's reason for errno e as message text: ENOSPC and EDQUOT begin with "disk full",
+ * 0 says that none was given. */
+const char *io_reason(int e, char *buf, size_t len);
+
+/* Test hook: NERVESIM_IO_FAIL, a comma-separated list of OP[:N][@ERRNO], makes the N-th
+ * (default 1st, counted over the process: outputs and checkpoints alike) such operation fail
+ * with ERRNO (ENOSPC, EDQUOT, EIO, EROFS, EACCES, EFBIG, EPERM; default ENOSPC) as a full or
+ * broken disk would, without root or a small file system:
+ *   create  io_create's H5Fcreate        write   a dataset write (any io_write_*)
+ *   commit  io_commit's flush             fsync   io_commit's fsync
+ *   rename  io_commit's rename
+ *   free:B  io_free_bytes reports B bytes free
+ * e.g. NERVESIM_IO_FAIL=write:3 or NERVESIM_IO_FAIL=commit@EDQUOT. For tests only. */
+
+/* Create path's temporary twin (beside the target, when path is a symbolic link). Checks path
+ * as io_check_output_path does: refuses to replace an existing path unless force, and anything
+ * but a regular file always. */
 int io_create(NsH5 *h, const char *path, int force, NsError *err);
-/* Close, fsync and rename the temporary file over path. */
+/* Flush, close, fsync and rename the temporary file over path; on failure the temporary file
+ * is removed (whatever was at path is untouched) and err says which step failed and why. */
 int io_commit(NsH5 *h, NsError *err);
 /* Close and delete the temporary file (on any error). */
 void io_abort(NsH5 *h);

@@ -28,7 +28,16 @@ int output_write_geometry(hid_t f, const Geometry *g, NsError *err);
  * membrane_area_um2, exact_area_um2, myelinated_fraction. */
 void output_geometry_summary(NsSummary *s, const Geometry *g);
 int output_write_summary(hid_t f, const NsSummary *s, NsError *err);
-/* XDMF sidecar (path + ".xdmf" with .h5 replaced) describing /grid and every /fields/<n>. */
+/* A lower bound on the output file's size in bytes: the geometry, summary and field snapshot
+ * datasets the scene writes (probes, profiles and HDF5's own metadata come on top). Compared
+ * with the free space before a run starts. */
+double output_size_estimate(const Scene *s, const Geometry *g);
+/* The XDMF sidecar's path for h5_path: ".h5" replaced by (or else followed by) ".xdmf". */
+void output_xdmf_path(const char *h5_path, char *xpath, size_t n);
+/* XDMF sidecar describing /grid and every /fields/<n>, written under its temporary name
+ * (sidecar.tmp, beside the target if the sidecar path is a symbolic link); output_commit_xdmf
+ * renames it into place once the HDF5 output is committed, output_abort_xdmf removes it, so
+ * a failed run leaves any earlier sidecar as it was. */
 int output_write_xdmf(const char *h5_path, hid_t f, const Geometry *g, NsError *err);
-/* Remove the sidecar of h5_path (a run that failed after writing it). */
-void output_remove_xdmf(const char *h5_path);
+int output_commit_xdmf(const char *h5_path, NsError *err);
+void output_abort_xdmf(const char *h5_path);
