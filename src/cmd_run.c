@@ -211,6 +211,12 @@ static int check_space(const char *out, const Scene *s, const Geometry *g) {
   return 0;
 }
 
+/* After an I/O error: what became of the output. */
+static void not_written(const char *out) {
+  fprintf(stderr, "nervesim: %s was not written (no temporary file is left)%s\n", out,
+          access(out, F_OK) ? "" : "; the earlier file there is unchanged");
+}
+
 int cmd_run(const RunArgs *cp, const char *self) {
   ckpt_signals_install(1); /* early: a stop during setup is honoured after the first step */
   double t0 = ns_wtime();
@@ -254,6 +260,7 @@ int cmd_run(const RunArgs *cp, const char *self) {
   NsH5 h;
   if ((rc = io_create(&h, c.out, c.force, &err))) {
     fprintf(stderr, "nervesim: %s\n", err.msg);
+    if (rc == NS_ERR_IO) not_written(c.out);
     geometry_destroy(&g);
     rc = cli_exit_code(rc);
     goto done;
@@ -288,9 +295,7 @@ int cmd_run(const RunArgs *cp, const char *self) {
     rc = report_stop(&c, self, c.out, &res, ckpt);
   } else if (rc) {
     fprintf(stderr, "nervesim: %s\n", err.msg);
-    if (rc == NS_ERR_IO)
-      fprintf(stderr, "nervesim: %s was not written (no temporary file is left)%s\n", c.out,
-              access(c.out, F_OK) ? "" : "; the earlier file there is unchanged");
+    if (rc == NS_ERR_IO) not_written(c.out);
     if (res.ckpt) /* a fault: the last good state stays where it is */
       fprintf(stderr, "nervesim: the last good checkpoint (t = %.6g ms) is kept in %s\n",
               res.ckpt_t_ms, res.ckpt);

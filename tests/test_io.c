@@ -2,10 +2,12 @@
  * clear failures on foreign or truncated files. Also the grid index helper. */
 #include "ns_test.h"
 
+#include <errno.h>
 #include <signal.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -253,6 +255,67 @@ static void test_disk_full_message(void **st) {
   assert_int_not_equal(access(p, F_OK), 0);
 }
 
+/* Output paths: only a regular file (or nothing) is written, symbolic links are followed and
+ * reported, a missing directory is an I/O error; io_create applies the same check even with
+ * force (the checkpoint writer passes force). io_reason says "disk full" for ENOSPC/EDQUOT. */
+static void test_output_paths(void **st) {
+  (void)st;
+  char p[128], q[128], res[4096];
+  NsError e;
+  int link;
+  NsH5 h;
+  memset(&e, 0, sizeof e);
+  assert_int_equal(io_check_output_path("", 1, "output", res, sizeof res, &link, &e), NS_ERR_INPUT);
+  assert_non_null(strstr(e.msg, "output path is empty"));
+  assert_int_equal(io_check_output_path(dir, 1, "output", res, sizeof res, &link, &e), NS_ERR_INPUT);
+  assert_non_null(strstr(e.msg, dir));
+  assert_non_null(strstr(e.msg, "is a directory"));
+  path_in(p, sizeof p, "fifo");
+  assert_int_equal(mkfifo(p, 0600), 0);
+  assert_int_equal(io_check_output_path(p, 1, "checkpoint", res, sizeof res, &link, &e), NS_ERR_INPUT);
+  assert_non_null(strstr(e.msg, "is a FIFO"));
+  assert_non_null(strstr(e.msg, "checkpoint"));
+  assert_int_not_equal(io_create(&h, p, 1, &e), NS_OK);
+  struct stat sb;
+  assert_int_equal(stat(p, &sb), 0);
+  assert_true(S_ISFIFO(sb.st_mode));
+  path_in(q, sizeof q, "lfifo");
+  assert_int_equal(symlink("fifo", q), 0);
+  assert_int_equal(io_check_output_path(q, 1, NULL, res, sizeof res, &link, &e), NS_ERR_INPUT);
+  assert_non_null(strstr(e.msg, "a symbolic link to"));
+  /* a link to a regular file: replaced with force, through the link */
+  path_in(p, sizeof p, "target.h5");
+  fclose(fopen(p, "w"));
+  path_in(q, sizeof q, "link.h5");
+  assert_int_equal(symlink("target.h5", q), 0);
+  assert_int_equal(io_check_output_path(q, 0, "output", res, sizeof res, &link, &e), NS_ERR_INPUT);
+  assert_non_null(strstr(e.msg, "--force"));
+  assert_int_equal(io_check_output_path(q, 1, "output", res, sizeof res, &link, &e), NS_OK);
+  assert_int_equal(link, 1);
+  assert_string_equal(res, p);
+  assert_int_equal(io_create(&h, q, 1, &e), NS_OK);
+  assert_string_equal(h.path, p);
+  assert_int_equal(io_commit(&h, &e), NS_OK);
+  assert_int_equal(lstat(q, &sb), 0);
+  assert_true(S_ISLNK(sb.st_mode));
+  hid_t f = io_open_read(q, &e); /* an HDF5 file, without /scene: refused, but HDF5 */
+  assert_true(f < 0);
+  assert_non_null(strstr(e.msg, "not a nervesim output"));
+  /* a dangling link resolves to the file it names; a missing directory is NS_ERR_IO */
+  path_in(q, sizeof q, "dangling.h5");
+  assert_int_equal(symlink("new.h5", q), 0);
+  assert_int_equal(io_check_output_path(q, 0, "output", res, sizeof res, &link, &e), NS_OK);
+  path_in(p, sizeof p, "new.h5");
+  assert_string_equal(res, p);
+  path_in(p, sizeof p, "no/such/x.h5");
+  assert_int_equal(io_check_output_path(p, 1, "output", res, sizeof res, &link, &e), NS_ERR_IO);
+  assert_non_null(strstr(e.msg, "no/such"));
+  char r[256];
+  assert_int_equal(strncmp(io_reason(ENOSPC, r, sizeof r), "disk full", 9), 0);
+  assert_int_equal(strncmp(io_reason(EDQUOT, r, sizeof r), "disk full", 9), 0);
+  assert_non_null(strstr(io_reason(EROFS, r, sizeof r), "Read-only"));
+}
+
 static void test_index_helper(void **st) {
   (void)st;
   Grid g;
@@ -282,6 +345,7 @@ int main(void) {
       cmocka_unit_test(test_scene_round_trip_through_file),
       cmocka_unit_test(test_error_status_and_messages),
       cmocka_unit_test(test_disk_full_message),
+      cmocka_unit_test(test_output_paths),
       cmocka_unit_test(test_index_helper),
   };
   return cmocka_run_group_tests(tests, setup, teardown);
