@@ -25,6 +25,8 @@ static void run_help(FILE *f) {
              "  --set s.k=v   override any scene key (repeatable)\n"
              "  -o OUT.h5     output file (default: <scene.name>.h5); written as OUT.h5.tmp and\n"
              "                renamed when complete; an existing file is kept unless --force\n"
+             "  --force       replace an existing output (only a regular file, or the one a\n"
+             "                symbolic link points to; directories, devices, FIFOs are refused)\n"
              "  --threads N   OpenMP threads (default: OMP_NUM_THREADS or all cores)\n"
              "  --quiet       no scene echo, no progress line\n"
              "  --profile     per-module time table at the end\n"
