@@ -284,6 +284,7 @@ int cmd_run(const RunArgs *cp, const char *self) {
   int xdmf = !rc && sp->output.xdmf;
   if (xdmf && output_write_xdmf(c.out, h.file, &g, &err)) rc = NS_ERR_IO;
   if (!rc && io_commit(&h, &err)) rc = NS_ERR_IO;
+  int committed = !rc;
   if (rc) { /* nothing replaced: the temporary files go, an earlier output stays as it was */
     io_abort(&h);
     if (xdmf) output_abort_xdmf(c.out);
@@ -297,7 +298,7 @@ int cmd_run(const RunArgs *cp, const char *self) {
     rc = report_stop(&c, self, c.out, &res, ckpt);
   } else if (rc) {
     fprintf(stderr, "nervesim: %s\n", err.msg);
-    if (rc == NS_ERR_IO) not_written(c.out);
+    if (rc == NS_ERR_IO && !committed) not_written(c.out);
     if (res.ckpt) /* a fault: the last good state stays where it is */
       fprintf(stderr, "nervesim: the last good checkpoint (t = %.6g ms) is kept in %s\n",
               res.ckpt_t_ms, res.ckpt);
