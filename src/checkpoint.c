@@ -1,5 +1,5 @@
-/* Checkpoint plumbing: field tables to and from HDF5 with a checksum, the checkpoint file's
- * checks, and the stop flag set by SIGINT/SIGTERM. */
+/* Checkpoint plumbing: field tables to and from HDF5 (or memory), the whole-file checksum, the
+ * checkpoint file's checks, and the signals that set the stop flag (SIGINT/SIGTERM/SIGHUP). */
 #include "nervesim/checkpoint.h"
 
 #include <inttypes.h>
@@ -66,6 +66,31 @@ static int read_field(CkptIO *io, const char *dset, const CkptField *f, void *bu
   return rc;
 }
 
+/* A field to or from a memory copy: its count, then its bytes. */
+static int field_mem(CkptIO *io, const char *dset, const CkptField *f, unsigned char *buf) {
+  CkptMem *m = io->mem;
+  const size_t n = f->count * SIZE[f->type], need = sizeof(size_t) + n;
+  if (io->write) {
+    if (m->len + need > m->cap) {
+      size_t cap = 2 * (m->len + need);
+      unsigned char *b = realloc(m->buf, cap);
+      if (!b) return fail(io, "out of memory for a copy of %s", dset);
+      m->buf = b, m->cap = cap;
+    }
+    memcpy(m->buf + m->len, &f->count, sizeof(size_t));
+    if (n) memcpy(m->buf + m->len + sizeof(size_t), buf, n);
+    m->len += need;
+    return NS_OK;
+  }
+  size_t c;
+  if (m->pos + need > m->len) return fail(io, "the copy ends before %s", dset);
+  memcpy(&c, m->buf + m->pos, sizeof(size_t));
+  if (c != f->count) return fail(io, "%s: the copy has %zu values, not %zu", dset, c, f->count);
+  if (n) memcpy(buf, m->buf + m->pos + sizeof(size_t), n);
+  m->pos += need;
+  return NS_OK;
+}
+
 /* One field through a contiguous buffer: gathered from the struct before a write, scattered
  * into it after a read. */
 static int field_io(CkptIO *io, const char *group, const CkptField *f) {
@@ -77,7 +102,7 @@ static int field_io(CkptIO *io, const char *group, const CkptField *f) {
   unsigned char *p = f->ptr;
   if (io->write && f->stride)
     for (size_t i = 0; i < f->count; i++) memcpy(buf + i * sz, p + i * st, sz);
-  if (io->write && f->finite && f->type == CKPT_F64)
+  if (io->write && f->finite && f->type == CKPT_F64 && !io->mem)
     for (size_t i = 0; i < f->count; i++) {
       double v;
       memcpy(&v, buf + i * sz, sz);
@@ -88,12 +113,9 @@ static int field_io(CkptIO *io, const char *group, const CkptField *f) {
       }
     }
   int rc = NS_OK;
-  if (!io->write) rc = read_field(io, dset, f, buf);
+  if (io->mem) rc = field_mem(io, dset, f, buf);
+  else if (!io->write) rc = read_field(io, dset, f, buf);
   else if (write_field(io, dset, f, buf)) rc = fail(io, "writing %s failed (disk full?)", dset);
-  if (!rc) {
-    hash_bytes(&io->hash, f->name, strlen(f->name));
-    hash_bytes(&io->hash, buf, f->count * sz);
-  }
   if (!rc && !io->write && f->stride)
     for (size_t i = 0; i < f->count; i++) memcpy(p + i * st, buf + i * sz, sz);
   if (f->stride) free(buf);
@@ -101,7 +123,6 @@ static int field_io(CkptIO *io, const char *group, const CkptField *f) {
 }
 
 int ckpt_table(CkptIO *io, const char *group, const CkptField *t, size_t n) {
-  if (!io->hash) io->hash = 14695981039346656037u;
   for (size_t i = 0; i < n && !io->failed; i++) {
     if (!t[i].ptr) continue; /* absent in this scene (e.g. CLS gates without AC) */
     int rc = field_io(io, group, &t[i]);
@@ -110,18 +131,168 @@ int ckpt_table(CkptIO *io, const char *group, const CkptField *t, size_t n) {
   return io->failed ? NS_ERR_IO : NS_OK;
 }
 
+void ckpt_mem_free(CkptMem *m) {
+  free(m->buf);
+  memset(m, 0, sizeof *m);
+}
+
+/* ---- the whole-file checksum ------------------------------------------------------------ */
+/* FNV-1a over every object of the file in name order (H5Ovisit): its path and kind, each of
+ * its attributes by name (name, encoded type, extent, bytes as stored) and, for a dataset, its
+ * encoded type, extent and bytes, read in the file's own type (no conversion) in slabs along
+ * the first axis. The checksum attribute itself is left out. Every type nervesim writes is
+ * fixed-size; a variable-length one is refused rather than hashed by its pointers. */
+typedef struct {
+  uint64_t h;
+  const char *path;
+  NsError *err;
+  int bad;
+} FileHash;
+
+static int hash_type(FileHash *fh, hid_t type, const char *what) {
+  size_t n = 0;
+  if (H5Tdetect_class(type, H5T_VLEN) > 0 || H5Tis_variable_str(type) > 0) {
+    ns_err(fh->err, "%s: %s has a variable-length type, which the checksum does not cover",
+           fh->path, what);
+    return -1;
+  }
+  if (H5Tencode(type, NULL, &n) < 0 || n == 0) return -1;
+  unsigned char *b = malloc(n);
+  int rc = b && H5Tencode(type, b, &n) >= 0 ? 0 : -1;
+  if (!rc) hash_bytes(&fh->h, b, n);
+  free(b);
+  return rc;
+}
+
+static int hash_space(FileHash *fh, hid_t space, hsize_t *dims) {
+  int rank = H5Sget_simple_extent_ndims(space);
+  if (rank < 0 || rank > H5S_MAX_RANK) return -1;
+  if (rank > 0 && H5Sget_simple_extent_dims(space, dims, NULL) < 0) return -1;
+  hash_bytes(&fh->h, &rank, sizeof rank);
+  hash_bytes(&fh->h, dims, (size_t)rank * sizeof *dims);
+  return rank;
+}
+
+static herr_t hash_attr(hid_t obj, const char *name, const H5A_info_t *info, void *op) {
+  (void)info;
+  FileHash *fh = op;
+  char oname[512] = "";
+  H5Iget_name(obj, oname, sizeof oname);
+  if (!strcmp(oname, "/checkpoint") && !strcmp(name, "checksum")) return 0;
+  hid_t a = H5Aopen(obj, name, H5P_DEFAULT);
+  if (a < 0) return ns_err(fh->err, "%s: cannot open attribute %s of %s", fh->path, name, oname), -1;
+  hid_t type = H5Aget_type(a), space = H5Aget_space(a);
+  hsize_t dims[H5S_MAX_RANK];
+  char what[600];
+  snprintf(what, sizeof what, "attribute %s of %s", name, oname);
+  hash_bytes(&fh->h, "A", 1);
+  hash_bytes(&fh->h, name, strlen(name) + 1);
+  int rc = type < 0 || space < 0 ? -1 : hash_type(fh, type, what);
+  hssize_t np = rc ? -1 : H5Sget_simple_extent_npoints(space);
+  if (!rc && (np < 0 || hash_space(fh, space, dims) < 0)) rc = -1;
+  if (!rc) {
+    size_t n = (size_t)np * H5Tget_size(type);
+    unsigned char *b = malloc(n + 1);
+    if (b && (n == 0 || H5Aread(a, type, b) >= 0)) hash_bytes(&fh->h, b, n);
+    else rc = -1;
+    free(b);
+  }
+  if (rc && !fh->err->msg[0]) ns_err(fh->err, "%s: cannot read %s (corrupt file?)", fh->path, what);
+  if (type >= 0) H5Tclose(type);
+  if (space >= 0) H5Sclose(space);
+  H5Aclose(a);
+  return rc ? -1 : 0;
+}
+
+static int hash_dataset(FileHash *fh, hid_t d, const char *name) {
+  hid_t type = H5Dget_type(d), space = H5Dget_space(d);
+  hsize_t dims[H5S_MAX_RANK];
+  char what[600];
+  snprintf(what, sizeof what, "dataset /%s", name);
+  int rank = -1, rc = type < 0 || space < 0 ? -1 : hash_type(fh, type, what);
+  if (!rc && (rank = hash_space(fh, space, dims)) < 0) rc = -1;
+  if (!rc && H5Sget_simple_extent_npoints(space) > 0) {
+    /* slabs of whole rows along the first axis, about 8 MB each */
+    const size_t esz = H5Tget_size(type);
+    hsize_t row = 1;
+    for (int i = 1; i < rank; i++) row *= dims[i];
+    const hsize_t n0 = rank > 0 ? dims[0] : 1;
+    hsize_t per = (hsize_t)(8u << 20) / (row * esz + 1) + 1;
+    if (per > n0) per = n0;
+    unsigned char *b = malloc((size_t)(per * row * esz));
+    if (!b) rc = -1;
+    for (hsize_t i0 = 0; !rc && i0 < n0; i0 += per) {
+      hsize_t cnt[H5S_MAX_RANK], off[H5S_MAX_RANK] = {0};
+      for (int i = 0; i < rank; i++) cnt[i] = dims[i];
+      if (rank > 0) cnt[0] = i0 + per > n0 ? n0 - i0 : per, off[0] = i0;
+      hid_t fs = H5Scopy(space), ms = rank > 0 ? H5Screate_simple(rank, cnt, NULL) : H5Screate(H5S_SCALAR);
+      if (rank > 0 && H5Sselect_hyperslab(fs, H5S_SELECT_SET, off, NULL, cnt, NULL) < 0) rc = -1;
+      if (!rc && H5Dread(d, type, ms, fs, H5P_DEFAULT, b) < 0) rc = -1;
+      if (!rc) hash_bytes(&fh->h, b, (size_t)((rank > 0 ? cnt[0] : 1) * row * esz));
+      H5Sclose(fs), H5Sclose(ms);
+    }
+    free(b);
+  }
+  if (rc && !fh->err->msg[0]) ns_err(fh->err, "%s: cannot read %s (corrupt file?)", fh->path, what);
+  if (type >= 0) H5Tclose(type);
+  if (space >= 0) H5Sclose(space);
+  return rc;
+}
+
+static herr_t hash_object(hid_t root, const char *name, const H5O_info_t *info, void *op) {
+  FileHash *fh = op;
+  const char kind = info->type == H5O_TYPE_GROUP ? 'G' : info->type == H5O_TYPE_DATASET ? 'D' : 'T';
+  hash_bytes(&fh->h, &kind, 1);
+  hash_bytes(&fh->h, name, strlen(name) + 1);
+  hid_t o = H5Oopen(root, name, H5P_DEFAULT);
+  if (o < 0) return ns_err(fh->err, "%s: cannot open /%s (corrupt file?)", fh->path, name), -1;
+  hsize_t idx = 0;
+  int rc = H5Aiterate2(o, H5_INDEX_NAME, H5_ITER_INC, &idx, hash_attr, fh) < 0 ? -1 : 0;
+  if (!rc && info->type == H5O_TYPE_DATASET) rc = hash_dataset(fh, o, name);
+  H5Oclose(o);
+  if (rc && !fh->err->msg[0]) ns_err(fh->err, "%s: cannot read /%s (corrupt file?)", fh->path, name);
+  return rc ? -1 : 0;
+}
+
+int ckpt_file_hash(hid_t f, const char *path, uint64_t *hash, NsError *err) {
+  NsError e = {{0}};
+  FileHash fh = {14695981039346656037u, path, &e, 0};
+  herr_t rc;
+  H5E_BEGIN_TRY { rc = H5Ovisit2(f, H5_INDEX_NAME, H5_ITER_INC, hash_object, &fh, H5O_INFO_BASIC); }
+  H5E_END_TRY;
+  if (rc < 0) {
+    if (!e.msg[0]) ns_err(&e, "%s: cannot read it through (corrupt file?)", path);
+    ns_err(err, "%s", e.msg);
+    return NS_ERR_IO;
+  }
+  *hash = fh.h;
+  return NS_OK;
+}
+
+static int checksum_verify(hid_t f, const char *path, NsError *err) {
+  uint64_t h;
+  char hex[32], stored[64] = "";
+  if (ckpt_file_hash(f, path, &h, err)) return NS_ERR_INPUT;
+  snprintf(hex, sizeof hex, "%016" PRIx64, h);
+  if (io_read_attr_str(f, "/checkpoint", "checksum", stored, sizeof stored, NULL) ||
+      strcmp(stored, hex)) {
+    ns_err(err, "%s: checksum mismatch (stored %s, contents give %s): the file is corrupt",
+           path, stored[0] ? stored : "none", hex);
+    return NS_ERR_INPUT;
+  }
+  return NS_OK;
+}
+
 int ckpt_finish(CkptIO *io) {
   if (io->failed) return NS_ERR_IO;
-  char hex[32], stored[64];
-  snprintf(hex, sizeof hex, "%016" PRIx64, io->hash);
-  if (io->write)
-    return io_attr_str(io->file, "/checkpoint", "checksum", hex, NULL)
-               ? fail(io, "writing the checksum failed (disk full?)") : NS_OK;
-  if (io_read_attr_str(io->file, "/checkpoint", "checksum", stored, sizeof stored, NULL) ||
-      strcmp(stored, hex))
-    return fail(io, "checksum mismatch (stored %s, contents give %s): the file is corrupt",
-                stored[0] ? stored : "none", hex);
-  return NS_OK;
+  if (io->mem) return NS_OK;
+  if (!io->write) return checksum_verify(io->file, io->path, io->err) ? (io->failed = 1, NS_ERR_IO) : NS_OK;
+  uint64_t h;
+  char hex[32];
+  if (ckpt_file_hash(io->file, io->path, &h, io->err)) return io->failed = 1, NS_ERR_IO;
+  snprintf(hex, sizeof hex, "%016" PRIx64, h);
+  return io_attr_str(io->file, "/checkpoint", "checksum", hex, NULL)
+             ? fail(io, "writing the checksum failed (disk full?)") : NS_OK;
 }
 
 /* ---- the file -------------------------------------------------------------------------- */
@@ -141,7 +312,7 @@ hid_t ckpt_open_read(const char *path, NsError *err) {
   } else if (io_read_attr_str(f, "/checkpoint", "format", fmt, sizeof fmt, NULL) ||
              strcmp(fmt, CKPT_FORMAT)) {
     ns_err(err, "%s: checkpoint format '%s', this nervesim reads '%s'", path, fmt, CKPT_FORMAT);
-  } else {
+  } else if (!checksum_verify(f, path, err)) { /* before anything in it is used */
     return f;
   }
   H5Fclose(f);
@@ -228,26 +399,30 @@ int ckpt_same_file(const char *a, const char *b) {
 
 /* ---- interruption ---------------------------------------------------------------------- */
 
-static volatile sig_atomic_t stop_sig;
 static long stop_after = -1;
 
-static void on_signal(int sig) { stop_sig = sig; }
+static void on_signal(int sig) { ns_stop_request(sig); }
+
+/* NAME=N, N >= 0; -1 when unset or not a count */
+static long env_count(const char *name) {
+  const char *e = getenv(name);
+  if (!e || !*e) return -1;
+  char *end;
+  long n = strtol(e, &end, 10);
+  return *end || n < 0 ? -1 : n;
+}
 
 void ckpt_signals_install(int restart) {
-  const char *e = getenv("NERVESIM_STOP_AFTER_STEPS");
-  stop_after = -1; /* a second install (the CLI fuzz target's) sees the variable as it is now */
-  if (e && *e) {
-    char *end;
-    long n = strtol(e, &end, 10);
-    stop_after = *end || n < 0 ? -1 : n;
-  }
+  /* a second install (the CLI fuzz target's) sees the variables as they are now */
+  stop_after = env_count("NERVESIM_STOP_AFTER_STEPS");
+  ns_stop_after_evals(env_count("NERVESIM_STOP_AFTER_EVALS"));
   struct sigaction sa;
   memset(&sa, 0, sizeof sa);
   sa.sa_handler = on_signal;
   sigemptyset(&sa.sa_mask);
   sa.sa_flags = restart ? SA_RESTART : 0;
-  const int sigs[] = {SIGINT, SIGTERM};
-  for (int i = 0; i < 2; i++) {
+  const int sigs[] = {SIGINT, SIGTERM, SIGHUP};
+  for (int i = 0; i < 3; i++) {
     struct sigaction old;
     if (sigaction(sigs[i], NULL, &old) == 0 && old.sa_handler != SIG_IGN)
       sigaction(sigs[i], &sa, NULL);
@@ -255,10 +430,15 @@ void ckpt_signals_install(int restart) {
 }
 
 int ckpt_stop_signal(long steps_done) {
-  if (stop_sig) return stop_sig;
+  int sig = ns_stop_requested();
+  if (sig) return sig;
   return stop_after >= 0 && steps_done >= stop_after ? SIGINT : 0;
 }
 
 const char *ckpt_signal_name(int sig) {
-  return sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : "a signal";
+  return sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : sig == SIGHUP ? "SIGHUP" : "a signal";
+}
+
+int ckpt_stop_exit(int code) {
+  return code == 128 + SIGINT || code == 128 + SIGTERM || code == 128 + SIGHUP;
 }

@@ -398,7 +398,7 @@ int cmd_sweep(const SweepArgs *c, const char *self) {
         snprintf(out, sizeof out, "%s/%s.h5", w->out_dir, runs[slot_run[s]].name);
         ckpt_path_for(out, ckpt, sizeof ckpt);
         /* stopped with its state saved (killed outright it has no checkpoint: a failure) */
-        int stop = (code == 128 + SIGINT || code == 128 + SIGTERM) && access(ckpt, F_OK) == 0;
+        int stop = ckpt_stop_exit(code) && access(ckpt, F_OK) == 0;
         printf("[%d/%d] %s: %s (%.1f s)%s\n", ++done, nrun, runs[slot_run[s]].name,
                code == 0 ? "ok" : stop ? "interrupted" : "FAILED", ns_wtime() - slot_t0[s],
                code == 0 ? "" : stop ? "; its checkpoint is resumed when the sweep runs again"

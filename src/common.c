@@ -1,6 +1,7 @@
-/* Aligned allocation helpers shared by all modules. */
+/* Shared by all modules: aligned allocation, error messages, the stop flag. */
 #include "nervesim/common.h"
 
+#include <signal.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -27,4 +28,18 @@ void ns_err(NsError *err, const char *fmt, ...) {
   va_start(ap, fmt);
   vsnprintf(err->msg, sizeof err->msg, fmt, ap);
   va_end(ap);
+}
+
+/* ---- stop requests ----------------------------------------------------------------------- */
+static volatile sig_atomic_t stop_sig;
+static long stop_evals = -1, evals_seen;
+
+void ns_stop_request(int sig) { stop_sig = sig; }
+
+int ns_stop_requested(void) { return stop_sig; }
+
+void ns_stop_after_evals(long n) { stop_evals = n, evals_seen = 0; }
+
+void ns_stop_count_eval(void) {
+  if (stop_evals >= 0 && ++evals_seen >= stop_evals && !stop_sig) stop_sig = SIGTERM;
 }

@@ -32,7 +32,8 @@ typedef enum {
   NS_ERR_NUMERIC = 3,  /* NaN, instability, no convergence */
   NS_ERR_MEMORY = 4,   /* allocation failed or refused */
   NS_ERR_INTERNAL = 5,
-  NS_INTERRUPTED = 6   /* stopped on request (SIGINT/SIGTERM); the state was checkpointed */
+  NS_INTERRUPTED = 6   /* stopped on request (SIGINT/SIGTERM/SIGHUP): from a module, its caller
+                          restores the last committed state; from sim_run, it is checkpointed */
 } NsStatus;
 
 /* Region of a grid cell (Geometry.region, the mechanics' material index). */
@@ -53,3 +54,16 @@ static inline ptrdiff_t ns_pad(ptrdiff_t n) { return (n + NS_PAD - 1) / NS_PAD *
 double *ns_alloc_double(ptrdiff_t n);
 void *ns_alloc_bytes(size_t bytes);
 void ns_free(void *p);
+
+/* Stop requests (README "Checkpoint and restart"). The signal handler (checkpoint.c) records
+ * the signal here and every long loop polls it (the mechanics solvers each iteration, the time
+ * loop each step), so a module needs no checkpoint code to give up cleanly: it returns
+ * NS_INTERRUPTED and its caller restores the last committed state. ns_stop_request is
+ * async-signal-safe; ns_stop_requested is one volatile read. */
+void ns_stop_request(int sig);
+int ns_stop_requested(void); /* the signal that asked to stop, or 0 */
+/* Deterministic stops for tests (NERVESIM_STOP_AFTER_EVALS, checkpoint.c): once n >= 0
+ * mechanics force evaluations have been counted by ns_stop_count_eval, a SIGTERM is recorded.
+ * n < 0: off (the default). */
+void ns_stop_after_evals(long n);
+void ns_stop_count_eval(void);
