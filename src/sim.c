@@ -48,6 +48,10 @@ typedef struct {
   /* loop counters: steps done, next probe / snapshot / checkpoint multiple, snapshots written */
   long n, next_probe, next_snap, next_ckpt;
   int nsnap;
+  /* 1: step n+1 is under way: its membrane step and piezo update are done, its mechanics solve
+   * was interrupted by a stop request (and the solid put back as it was before it); a resume
+   * goes on from that solve */
+  int pending;
 } Run;
 
 static int snapshot(Run *r, double t_ms, NsError *err) {
@@ -64,25 +68,32 @@ static int snapshot(Run *r, double t_ms, NsError *err) {
 
 /* Advance modules from step n to n+1, from t to t1 (the loop is the one clock: every module
  * advances to t1, the last step clipped to t_end); the mechanics solves when its load moved
- * or the piezo eigenstrain changed, and the membrane then sees the solid's new strains. */
+ * or the piezo eigenstrain changed, and the membrane then sees the solid's new strains. A stop
+ * request in mid-solve returns NS_INTERRUPTED with the solid as before the solve and
+ * r->pending set; with r->pending set (a resume of that state) the step starts at the solve. */
 static int advance(Run *r, double t, double t1, NsTimers *tm, NsError *err) {
-  int rc = NS_OK;
-  if (r->e) rc = elec_step(r->e, t, t1, tm, err);
-  int solve = r->m && mechs_load_changes(r->m, t, t1);
-  if (!rc && coupling_piezo(r->c, tm)) solve = 1;
+  int rc = NS_OK, solve = 1;
+  if (!r->pending) {
+    if (r->e) rc = elec_step(r->e, t, t1, tm, err);
+    solve = r->m && mechs_load_changes(r->m, t, t1);
+    if (!rc && coupling_piezo(r->c, tm)) solve = 1;
+  }
+  r->pending = 0;
   if (!rc && solve) rc = mechs_advance(r->m, t1, tm, err);
+  if (rc == NS_INTERRUPTED) r->pending = 1;
   if (!rc && solve) coupling_strains(r->c);
   return rc;
 }
 
-/* Everything a resume needs besides the modules' own tables: the loop counters and the
- * coupling's piezo reference voltages and update counter. */
+/* Everything a resume needs besides the modules' own tables: the loop counters, the step
+ * under way, and the coupling's piezo reference voltages and update counter. */
 static int run_state_io(Run *r, CkptIO *io) {
-  CkptField t[4 + COUPLING_NFIELD] = {
+  CkptField t[5 + COUPLING_NFIELD] = {
       CKPT_VAL("n", &r->n), CKPT_VAL("next_probe", &r->next_probe),
       CKPT_VAL("next_snap", &r->next_snap), CKPT_VAL("nsnap", &r->nsnap),
+      CKPT_VAL("pending", &r->pending),
   };
-  size_t nt = 4 + coupling_state_fields(r->c, t + 4); /* the table's order as ever */
+  size_t nt = 5 + coupling_state_fields(r->c, t + 5);
   int rc = ckpt_table(io, "/state/loop", t, nt);
   if (!rc && r->e) rc = elec_state_io(r->e, io);
   if (!rc && r->m) rc = mechs_state_io(r->m, io);
@@ -172,7 +183,7 @@ int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const 
   double dt = r.e ? elec_dt_ms(r.e) : probe_dt;
   long steps = (long)ceil(t_end / dt - 1e-9);
   res->steps = steps;
-  if (!rc && o->resume > 0 && (r.n < 1 || r.n >= steps)) {
+  if (!rc && o->resume > 0 && (r.n < (r.pending ? 0 : 1) || r.n >= steps)) {
     ns_err(err, "%s: step %ld is not inside this scene's run of %ld steps", o->resume_path, r.n, steps);
     rc = NS_ERR_INPUT;
   }
@@ -191,7 +202,12 @@ int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const 
   for (long n = r.n; n < steps && !rc; n++) {
     double t = n * dt, t1 = (n + 1) * dt;
     if (t1 > t_end) t1 = t_end;
-    if ((rc = advance(&r, t, t1, o->timers, err))) break;
+    if ((rc = advance(&r, t, t1, o->timers, err))) {
+      /* stopped in mid-solve: checkpoint the state at t (step n done, step n + 1 pending) */
+      if (rc == NS_INTERRUPTED && !(rc = checkpoint_point(&r, s, o, t, dt, res, err)))
+        rc = NS_ERR_INTERNAL; /* cannot be: the stop flag is set */
+      break;
+    }
     int record = t1 >= r.next_probe * probe_dt - 1e-9 * dt;
     if (record) r.next_probe = (long)floor(t1 / probe_dt + 1e-9) + 1;
     ns_timer_start(o->timers, tobs);

@@ -31,6 +31,7 @@ struct Mechs {
   double *prof, *wsl;            /* slice profiles [MP_N][fibre][k][cap]; slice area weights */
   double *max_pe, *max_etot;     /* per fibre */
   long solves, sweeps;
+  CkptMem undo;                  /* the solid before the present mechs_advance (mech_state_io) */
 };
 
 void mechs_set_eigenstrain(Mechs *m, const double *eig, ptrdiff_t cs) {
@@ -212,6 +213,7 @@ void mechs_destroy(Mechs *m) {
   free(m->probe_fibre), free(m->probe_patch), free(m->samples);
   free(m->max_pe), free(m->max_etot);
   ns_free(m->prof), ns_free(m->wsl);
+  ckpt_mem_free(&m->undo);
   free(m);
 }
 
@@ -246,11 +248,30 @@ static void mechs_fault(const Mechs *m, double t_ms, NsError *err) {
   else ns_err(err, "mechanics: the solve at t = %.6g ms failed", t_ms);
 }
 
+/* A stop request in mid-solve (mech_advance returns NS_INTERRUPTED with the solid part-way):
+ * the copy of the solid taken before the call is put back, so the state is that of the last
+ * completed step (what a checkpoint then saves) and this step is redone on resume. The
+ * driver's own fields below change only after a completed call. */
 int mechs_advance(Mechs *m, double t_ms, NsTimers *tm, NsError *err) {
   int id = ns_timer_id(tm, "mechanics");
   ns_timer_start(tm, id);
   MechSolveInfo info;
-  int rc = mech_advance(m->st, t_ms * 1e-3, &info);
+  m->undo.len = 0;
+  CkptIO undo = {.write = 1, .path = "mechanics (undo copy)", .err = err, .mem = &m->undo};
+  int rc = mech_state_io(m->st, &undo, "/undo");
+  if (rc) return ns_timer_stop(tm, id), NS_ERR_MEMORY;
+  rc = mech_advance(m->st, t_ms * 1e-3, &info);
+  if (rc == NS_INTERRUPTED) {
+    undo.write = 0, m->undo.pos = 0;
+    rc = mech_state_io(m->st, &undo, "/undo") ? NS_ERR_INTERNAL : NS_INTERRUPTED;
+    ns_timer_stop(tm, id);
+    if (rc != NS_INTERRUPTED) {
+      char why[NS_ERR_MAX];
+      snprintf(why, sizeof why, "%s", err->msg);
+      ns_err(err, "mechanics: the state before t = %.6g ms could not be put back: %s", t_ms, why);
+    }
+    return rc;
+  }
   ns_timer_stop(tm, id);
   if (!info.asleep) {
     m->fresh = 0, m->changed = 1, m->strain_pending = 1;

@@ -170,7 +170,10 @@ void mech_constrain_node(MechState *st, ptrdiff_t node, unsigned mask);
 double mech_load_factor(const MechLoad *l, double t_s);
 /* Bring the mechanics to time t_s: quasistatic -> equilibrium at the load of t_s (through the
  * history's breakpoints, in increments), or asleep when neither load nor eigenstrain changed;
- * dynamic -> integrate to t_s. */
+ * dynamic -> integrate to t_s. Every solver iteration and dynamic step polls
+ * ns_stop_requested() (nervesim/common.h): on a stop request it returns NS_INTERRUPTED at once,
+ * the state part-way (increments committed, iterates moved); the caller puts back its copy of
+ * the state from before the call (mech_state_io to memory, src/sim_mech.c). */
 int mech_advance(MechState *st, double t_s, MechSolveInfo *info);
 /* Quasistatic equilibrium at load factor lam (increments of at most qs_max_increment). */
 int mech_solve_static(MechState *st, double lam, double t_s, MechSolveInfo *info);

@@ -4,7 +4,8 @@
  * matk inside a solve are undone before it returns), the surface node list, region, the
  * per-call scratch (layer_sums, rpart) and the FAS hierarchy (rebuilt on first use; each
  * solve resets its iterates). sig/sig_n etc. are swapped by pointer at each commit, so they
- * are saved by role, not by buffer. */
+ * are saved by role, not by buffer. The same table, to memory, is the undo copy the driver
+ * takes before each mech_advance (src/sim_mech.c, a stop request in mid-solve). */
 #include <stdlib.h>
 #include <string.h>
 
@@ -65,6 +66,9 @@ int mech_state_io(MechState *st, CkptIO *io, const char *group) {
   };
   int rc = ckpt_table(io, group, t, sizeof t / sizeof *t);
   if (rc) return rc;
+  /* a memory copy (the driver's undo of an interrupted mech_advance) leaves the history out:
+   * it is only appended to, so putting history_n back drops what the interrupted call added */
+  if (io->mem) return NS_OK;
   /* the history's length is known only now */
   if (!io->write && (h->n < 0 || history_reserve(h, h->n)))
     return ns_err(io->err, "%s: %s/history_n = %td is not a history length", io->path, group,

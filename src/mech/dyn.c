@@ -46,6 +46,8 @@ int mech_dynamic_run(MechState *st, double t_end, MechSolveInfo *info) {
   MechRelaxArgs ra = {nn, ns, st->fld.minv, st->fld.bc, st->fld.r, NULL, st->fld.v, st->fld.u, st->fld.u_n,
                       1.0, 0.0, 0.0, 0.0, st->fld.rpart};
   while (st->load.time_s < t_end * (1 - 1e-12)) {
+    if (ns_stop_requested()) return NS_INTERRUPTED; /* the caller restores the committed state */
+    ns_stop_count_eval(); /* one force evaluation per step (NERVESIM_STOP_AFTER_EVALS) */
     double lim = st->dyn.dt_limit, dt;
     if (st->p.dt_fixed_s > 0) {
       dt = st->p.dt_fixed_s;

@@ -40,6 +40,7 @@ int mech_residual(MechState *st, double lam, int flags, double dt, MechHexSums *
   }
   int rc = mech_hex8_forces(&a, hs);
   st->diag.evaluations++;
+  ns_stop_count_eval(); /* NERVESIM_STOP_AFTER_EVALS (tests) */
   mech_external_forces(st, lam, st->fld.fext);
   for (ptrdiff_t b = 0; b < st->fld.nbnd; b++) {
     ptrdiff_t n = st->fld.bnd[b];

@@ -102,6 +102,7 @@ static int solve_increment_inner(MechState *st, double lam, double t_s, long *it
       st->qs.last_residual = out.residual;
       return finish_increment(st, lam, lam0, trial, t_s, &out);
     }
+    if (rc == NS_INTERRUPTED) return rc; /* a stop request, not a failure: no fallback */
     /* the failed attempt's message goes into the final one (mech_fault_qs_noconv) */
     snprintf(st->qs.first, sizeof st->qs.first, "%.190s", st->diag.err.msg);
     restart_increment(st, lam, top); /* plain relaxation from the committed state */

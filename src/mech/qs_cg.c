@@ -177,6 +177,7 @@ static int coarse_build(CgCoarse *cc, MechState *st, double lam, const double *r
         if (colour >= nh) continue;
         memset(e, 0, sizeof e);
         for (int h = colour; h < nh; h += 3) e[mode_index(cc, c, p, h)] = 1.0;
+        if (ns_stop_requested()) return NS_INTERRUPTED;
         coarse_prolong(cc, st, e, hp, st->fld.u);
         int rc = mech_residual(st, lam, 0, 0.0, &hs);
         (*evals)++;
@@ -300,6 +301,10 @@ static int cg_solve(MechState *st, double lam, double t_s, MechSolveOut *out) {
   st->cg.pz_hint_prev = st->qs.r0_hint;
   r0 = fmax(r0, st->qs.r0_hint);     /* measured before a predictor moved u */
   for (;;) {
+    if (ns_stop_requested()) { /* one volatile read per iteration (>= 1 force evaluation) */
+      rc = NS_INTERRUPTED;
+      goto fail;
+    }
     const double rr = mech_dot_free(st, rg, rg);
     if (!isfinite(rr)) goto fail;
     const double fref = fmax(mech_force_scale(st), r0);
@@ -401,6 +406,7 @@ fail:
   ns_free(z), ns_free(usave), coarse_free(&cc);
   out->evals = evals;
   out->residual = INFINITY;
+  if (rc == NS_INTERRUPTED) return rc; /* a stop request: no fallback, no fault */
   ns_err(&st->diag.err, "nonlinear CG stopped after %ld force evaluations "
            "by %s", evals, rc == NS_ERR_MEMORY ? "lack of memory" : rc != NS_OK ? "an inverted "
            "element" : "a non-finite residual");

@@ -134,6 +134,7 @@ static int smooth(MechState *st, struct MechMG *mg, int l, double lam, int nstep
   double rho = 1.0 / sigma;
   int rc = NS_OK;
   for (int k = 0; k < nsteps; k++) {
+    if (l == 0 && ns_stop_requested()) break; /* fas_solve returns NS_INTERRUPTED */
     if (k > 0 || !r_valid) rc |= level_residual(st, mg, l, lam);
     double alpha, beta;
     if (k == 0) {
@@ -278,6 +279,10 @@ static int fas_solve(MechState *st, double lam, double t_s, MechSolveOut *out) {
   const int maxcyc = st->p.qs_max_iter / (st->p.mg_pre + st->p.mg_post + 1) + 1;
   int rc = NS_OK;
   for (int cyc = 0;; cyc++) {
+    if (ns_stop_requested()) { /* the caller restores the committed state */
+      rc = NS_INTERRUPTED;
+      break;
+    }
     if (rc == NS_OK) rc = level_residual(st, mg, 0, lam);  /* a failed cycle stays failed */
     const double fref = mech_force_scale(st);
     const double rr = mech_dot_free(st, st->fld.r, st->fld.r);

@@ -47,6 +47,11 @@ static int relax_solve(MechState *st, double lam, double t_s, MechSolveOut *out)
   MechRelaxArgs ra = {nn, ns, st->fld.minv, st->fld.bc, st->fld.r, st->fld.rprev, st->fld.v, st->fld.u, NULL,
                       0, 0, 1.0, 0.0, st->fld.rpart};
   for (it = 1; it <= st->p.qs_max_iter; it++) {
+    if (ns_stop_requested()) { /* the caller restores the committed state */
+      st->p.qs_mass_safety = safety0;
+      out->evals = it - 1;
+      return NS_INTERRUPTED;
+    }
     int rc = mech_residual(st, lam, 0, 0.0, &hs);
     if (rc != NS_OK) jbad = mech_min_jacobian(st, &cbad); /* before the update moves u */
     double fref = mech_force_scale(st);
