@@ -13,6 +13,7 @@
 # (4) SIGHUP between steps of a coupled run: exit 129 and a checkpoint that resumes bit-identically.
 set -u
 NS=$(realpath "${1:-build/nervesim}")
+PY=${PYTHON:-/usr/bin/python3}
 ROOT=$(pwd)
 T=$(mktemp -d /tmp/ns_ckstop_XXXXXX)
 trap 'rm -rf "$T"' EXIT
@@ -25,6 +26,9 @@ same() {  # A B NAME: outputs agree (h5diff) and so do their XDMF sidecars (outp
   if h5diff "$1" "$2" >"$T/diff" 2>&1 && cmp -s "${1%.h5}.xdmf" "$T/x.xdmf"; then ok "$3"
   else bad "$3" "$(head -5 "$T/diff")"; fi
 }
+# The run with SIGHUP at its default disposition: under nohup (or a CI runner) it is inherited
+# as ignored, which nervesim honours and a shell cannot undo. exec: run with &, $! is the run.
+hup_dfl() { exec "$PY" -c 'import os, signal, sys; signal.signal(signal.SIGHUP, signal.SIG_DFL); os.execv(sys.argv[1], sys.argv[1:])' "$@"; }
 val() { h5dump -d "$2" "$1" 2>/dev/null | sed -n 's/^ *(0): //p'; }  # FILE DATASET
 
 M=("$ROOT/scenes/mech/bundle_stretch.ini" --set scene.t_end_ms=4 --set load.on_ms=1 --set load.off_ms=3
@@ -75,7 +79,7 @@ H=("$ROOT/scenes/mech/bundle_stretch.ini" --set scene.t_end_ms=2 --set load.on_m
 NERVESIM_STOP_AFTER_EVALS=5 timeout 60 "$NS" run "${H[@]}" -o h0.h5 2>/dev/null
 for sig in TERM HUP; do
   code=$([ $sig = TERM ] && echo 143 || echo 129)
-  "$NS" run "${H[@]}" -o h$sig.h5 2>herr$sig &
+  hup_dfl "$NS" run "${H[@]}" -o h$sig.h5 2>herr$sig &
   pid=$!
   sleep 1.5  # setup takes well under a second; then it is in the solve for good
   t0=$(date +%s%N); kill -$sig $pid
@@ -93,7 +97,7 @@ for sig in TERM HUP; do
 done
 
 # (4) SIGHUP between steps of the coupled run, once the first periodic checkpoint exists
-"$NS" run "${C[@]}" -o hc.h5 --checkpoint-every-ms 0.25 2>hcerr &
+hup_dfl "$NS" run "${C[@]}" -o hc.h5 --checkpoint-every-ms 0.25 2>hcerr &
 pid=$!
 for _ in $(seq 400); do [ -f hc.ckpt.h5 ] && break; sleep 0.025; done
 kill -HUP $pid; wait $pid; rc=$?
