@@ -76,23 +76,31 @@ static int report_trace(hid_t f, const char *path, const char *name, int csv) {
   int nd = 0;
   if (!strchr(name, '/') && io_list(f, group, &ds, &nd, NULL) == NS_OK && nd > 0) {
     double *data[128];
+    const char *col[128];
     size_t len[128], rows = 0;
-    int n = 0, tcol = -1;
+    int n = 0;
     for (int d = 0; d < nd && n < 128; d++) {
       char p[1024];
       snprintf(p, sizeof p, "%s/%s", group, ds[d]);
       if (io_read_f64(f, p, &data[n], &len[n], NULL)) continue;
-      if (!strcmp(ds[d], "time_ms")) tcol = n;
-      ds[n] = ds[d];
+      col[n] = ds[d];
       if (len[n] > rows) rows = len[n];
       n++;
     }
-    /* time first, then the rest in name order */
-    int order[128], k = 0;
-    if (tcol >= 0) order[k++] = tcol;
+    /* the documented order (README "Output"): time, the electrical columns, the mechanical
+     * ones; anything else after them in name order */
+    static const char *const DOC[] = {"time_ms", "V_mV", "m", "h", "n", "theta_mV", "E_Na_mV",
+                                      "E_K_mV", "ux_nm", "uz_nm", "Etot", "PE", "areal_strain"};
+    int order[128], k = 0, used[128] = {0};
+    for (size_t q = 0; q < sizeof DOC / sizeof *DOC; q++)
+      for (int c = 0; c < n; c++)
+        if (!used[c] && !strcmp(col[c], DOC[q])) order[k++] = c, used[c] = 1;
     for (int c = 0; c < n; c++)
-      if (c != tcol) order[k++] = c;
-    for (int c = 0; c < n; c++) printf(csv ? "%s%s" : " %14.14s", (csv && c) ? "," : "", ds[order[c]]);
+      if (!used[c]) order[k++] = c;
+    for (int c = 0; c < n; c++) {
+      if (csv) printf("%s%s", c ? "," : "", col[order[c]]);
+      else printf(" %14.14s", col[order[c]]);
+    }
     printf("\n");
     for (size_t r = 0; r < rows; r++) {
       for (int c = 0; c < n; c++) {

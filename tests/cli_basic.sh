@@ -56,6 +56,13 @@ rows=$("$NS" report "$T/d.h5" --csv | tail -n +2 | wc -l)
 [ "$rows" -eq 4 ] && ok report_csv_rows || bad report_csv_rows "got $rows rows"
 "$NS" report "$T/d.h5" --csv | head -1 | grep -q '^scene,fibre,' && ok report_csv_header || bad report_csv_header "header"
 msg=$("$NS" report "$T/d.h5" --trace nosuch 2>&1) && bad report_missing_trace "exit 0" || ok report_missing_trace
+# the trace header names every column, in the documented order (time, electrical, mechanical)
+hdr=$("$NS" report "$T/d.h5" --trace f3 --csv | head -1)
+[ "$hdr" = "time_ms,V_mV,m,h,n,theta_mV,E_Na_mV,E_K_mV,ux_nm,uz_nm,Etot,PE,areal_strain" ] \
+  && ok report_trace_header_csv || bad report_trace_header_csv "$hdr"
+hdr=$("$NS" report "$T/d.h5" --trace f3 | head -1 | tr -s ' ')
+[ "$hdr" = " time_ms V_mV m h n theta_mV E_Na_mV E_K_mV ux_nm uz_nm Etot PE areal_strain" ] \
+  && ok report_trace_header_table || bad report_trace_header_table "$hdr"
 sum1=$(md5sum <"$T/d.h5")
 msg=$("$NS" run "$ROOT/scenes/default.ini" --set scene.t_end_ms=2 -o "$T/d.h5" --quiet 2>&1); rc=$?
 [ $rc -ne 0 ] && grep -q -- "--force" <<<"$msg" && [ "$(md5sum <"$T/d.h5")" = "$sum1" ] \
