@@ -55,6 +55,13 @@ MODULES = ("mech", "electric")
 
 def main(argv):
     args = argv[1:] or ["build"]
+    if any(a in ("-h", "--help") for a in args):
+        print(__doc__.strip())
+        return 0
+    missing = [a for a in args if not os.path.exists(a)]
+    if missing:
+        print("module calls: no such file or directory: " + " ".join(missing))
+        return 2
     if len(args) == 1 and os.path.isdir(args[0]):
         rc = 0
         for m in MODULES:

@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """Collect the CSV rows printed by the perf/bench/bench_* programs and perf/bench/*.sh scripts
 into one results table (perf/results/results.csv) and the report perf/RESULTS.md.
 Each log holds a header line starting with 'kernel,' followed by data rows; columns are

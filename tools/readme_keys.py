@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """Replace the scene key reference in README.md (between the BEGIN/END KEYS markers) with
 the output of `nervesim keys`, so the documentation is generated from the parser's schema.
 With --check, exit 1 if the README is out of date instead of rewriting it."""

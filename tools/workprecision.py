@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """Work-precision study of the electrical time-stepping knobs (tracker issue 6 item 3).
 
 Runs scenes/bundle_electrical.ini (and a strained and an AC = 1 variant) over a plan of
