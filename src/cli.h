@@ -74,6 +74,9 @@ int cmd_run(const RunArgs *c, const char *self);
 int cmd_info(const InfoArgs *c);
 int cmd_report(const ReportArgs *c);
 int cmd_sweep(const SweepArgs *c, const char *self);
+/* The sweep file read, parsed and its scenes validated, as `sweep` starts; runs nothing and
+ * writes nothing. 0 or an exit code (printed). */
+int cmd_sweep_check(const char *path);
 
 /* What `run` settles before it builds anything: the scene (file + --set, or the checkpoint's),
  * the output and checkpoint paths, and that no unfinished run's checkpoint is in the way. It

@@ -385,14 +385,12 @@ int cmd_sweep_parse(int argc, char **argv, SweepArgs *c) {
   return CLI_GO;
 }
 
-int cmd_sweep(const SweepArgs *c, const char *self) {
-  const char *path = c->path, *every = c->every;
-  int jobs = c->jobs, threads = c->threads;
-  const int dry = c->dry;
-  if (!threads) {
-    long nc = sysconf(_SC_NPROCESSORS_ONLN);
-    threads = nc > jobs ? (int)(nc / jobs) : 1;
-  }
+/* The sweep file read, parsed and checked, its scenes listed, ordered and validated (their
+ * scenes loaded, none run, nothing written): 0 with *wp, *runsp (to free), or an exit code
+ * (printed). `sweep` starts with it; the fuzz target tests/fuzz/fuzz_sweep.c calls it
+ * through cmd_sweep_check. */
+static int sweep_plan(const char *path, Sweep **wp, Run **runsp, int *nrunp) {
+  *wp = NULL, *runsp = NULL, *nrunp = 0;
   Sweep *w = calloc(1, sizeof *w);
   if (!w) return NS_EXIT_MEMORY;
   char *text;
@@ -462,6 +460,32 @@ int cmd_sweep(const SweepArgs *c, const char *self) {
     free(w);
     return NS_EXIT_INPUT;
   }
+  *wp = w, *runsp = runs, *nrunp = nrun;
+  return 0;
+}
+
+int cmd_sweep_check(const char *path) {
+  Sweep *w;
+  Run *runs;
+  int nrun;
+  int rc = sweep_plan(path, &w, &runs, &nrun);
+  free(runs), free(w);
+  return rc;
+}
+
+int cmd_sweep(const SweepArgs *c, const char *self) {
+  const char *path = c->path, *every = c->every;
+  int jobs = c->jobs, threads = c->threads;
+  const int dry = c->dry;
+  if (!threads) {
+    long nc = sysconf(_SC_NPROCESSORS_ONLN);
+    threads = nc > jobs ? (int)(nc / jobs) : 1;
+  }
+  Sweep *w;
+  Run *runs;
+  int nrun;
+  int rc = sweep_plan(path, &w, &runs, &nrun);
+  if (rc) return rc;
   char cmd[4200];
   snprintf(cmd, sizeof cmd, "%s", w->out_dir);
   for (char *p = cmd + 1; *p; p++)
