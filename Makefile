@@ -69,7 +69,7 @@ TEST_BIN := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC))
 BENCH_SRC:= $(wildcard perf/bench/bench_*.c)
 BENCH_BIN:= $(patsubst perf/bench/%.c,$(BUILD)/perf/bench/%,$(BENCH_SRC))
 
-.PHONY: paper-checks all check verify bench run deps format clean tidy info depcheck docs fuzz fuzz-cli workprecision wp-coupling memcheck
+.PHONY: paper-checks all check verify bench run deps format clean tidy info depcheck docs fuzz fuzz-cli fuzz-ckpt fuzz-sweep soak workprecision wp-coupling memcheck
 .SECONDARY:
 
 all: depcheck $(BIN)
@@ -107,7 +107,10 @@ verify: depcheck $(BIN) $(TEST_BIN)
 	@OMP_NUM_THREADS=$(THREADS) BUILD=$(BUILD) PYTHON=$(PYTHON) NS_VERIFY=1 bash tests/run.sh $(TEST_BIN)
 	$(MAKE) fuzz FUZZ_SECONDS=$(FUZZ_SECONDS)
 	$(MAKE) fuzz-cli FUZZ_SECONDS=$(FUZZ_SECONDS)
+	$(MAKE) fuzz-ckpt FUZZ_SECONDS=$(FUZZ_SECONDS)
+	$(MAKE) fuzz-sweep FUZZ_SECONDS=$(FUZZ_SECONDS)
 	$(MAKE) memcheck
+	$(MAKE) soak
 	$(MAKE) paper-checks
 
 # The paper's 56-scene study (resumable: finished scenes are kept) and the checks of
@@ -189,6 +192,44 @@ fuzz-cli: depcheck
 	cd build/fuzz && ./fuzz_cli -max_total_time=$(FUZZ_SECONDS) -max_len=2048 -timeout=20 \
 	  -close_fd_mask=3 -artifact_prefix=$(CURDIR)/build/fuzz/ -dict=../../tests/fuzz/cli.dict \
 	  cli_corpus ../../tests/fuzz/cli_corpus
+
+# The sweep file (tests/fuzz/fuzz_sweep.c: the input as a sweep file through cmd_sweep_check,
+# the part of `sweep` before anything runs). New inputs in build/fuzz/sweep_corpus, the ones
+# that found bugs in tests/fuzz/sweep_corpus (replayed by tests/test_fuzz_replay.c).
+fuzz-sweep: depcheck build/fuzz/fuzz_sweep
+	@mkdir -p build/fuzz/sweep_corpus
+	cd build/fuzz && ./fuzz_sweep -max_total_time=$(FUZZ_SECONDS) -max_len=4096 -timeout=20 \
+	  -close_fd_mask=3 -artifact_prefix=$(CURDIR)/build/fuzz/sweep- -dict=../../tests/fuzz/sweep.dict \
+	  sweep_corpus ../../tests/fuzz/sweep_corpus
+build/fuzz/fuzz_sweep: tests/fuzz/fuzz_sweep.c $(LIB_SRC) $(wildcard src/*.h src/*/*.h include/nervesim/*.h)
+	@mkdir -p build/fuzz
+	clang -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -g -O1 -Wno-unknown-pragmas \
+	  $(filter-out -MMD -MP,$(CPPFLAGS)) -fsanitize=fuzzer,address,undefined \
+	  tests/fuzz/fuzz_sweep.c $(LIB_SRC) $(FUZZ_CLI_LIBS) -o build/fuzz/fuzz_sweep
+
+# The checkpoint reader (tests/fuzz/fuzz_ckpt.c: the input as a checkpoint file through
+# `run --resume` in-process: ckpt_open_read, its scene, the state tables and the checksum,
+# one step, the stop checkpoint). Seeds: real checkpoints of scenes/bundle_electrical.ini in
+# tests/fuzz/ckpt_corpus; new inputs in build/fuzz/ckpt_corpus.
+fuzz-ckpt: depcheck build/fuzz/fuzz_ckpt
+	@mkdir -p build/fuzz/ckpt_corpus
+	cd build/fuzz && ./fuzz_ckpt -max_total_time=$(FUZZ_SECONDS) -max_len=1048576 -timeout=30 \
+	  -rss_limit_mb=4096 -close_fd_mask=3 -artifact_prefix=$(CURDIR)/build/fuzz/ckpt- \
+	  ckpt_corpus ../../tests/fuzz/ckpt_corpus
+build/fuzz/fuzz_ckpt: tests/fuzz/fuzz_ckpt.c $(LIB_SRC) $(wildcard src/*.h src/*/*.h include/nervesim/*.h)
+	@mkdir -p build/fuzz
+	clang -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -g -O1 -Wno-unknown-pragmas \
+	  $(filter-out -MMD -MP,$(CPPFLAGS)) -fsanitize=fuzzer,address,undefined \
+	  tests/fuzz/fuzz_ckpt.c $(LIB_SRC) $(FUZZ_CLI_LIBS) -o build/fuzz/fuzz_ckpt
+
+# Kill-and-resume soak (tools/soak.sh): the electrical bundle and a short coupled scene, each
+# killed SOAK_N times at random moments (SIGKILL, SIGTERM, SIGHUP in rotation), resumed from
+# the last checkpoint until complete, every output h5diff'ed against an uninterrupted run.
+# About 10 minutes on 2 cores at the default 50 kills per scene. Part of verify.
+SOAK_N ?= 50
+SOAK_SIGNALS ?= KILL TERM HUP
+soak: depcheck $(BIN)
+	NERVESIM=$(BIN) bash tools/soak.sh $(SOAK_N) "$(SOAK_SIGNALS)"
 
 # Regenerate the README's scene key reference from the schema (tests check they agree).
 docs: $(BIN)

@@ -1,6 +1,8 @@
 /* The fuzz corpora replayed through their fuzz targets in the normal suite (and under ASan +
- * UBSan with make SANITIZE=1 check): tests/fuzz/cli_corpus through tests/fuzz/fuzz_cli.c and
- * tests/fuzz/corpus through tests/fuzz/fuzz_scene.c. Every input the fuzzers found a bug with
+ * UBSan with make SANITIZE=1 check): tests/fuzz/cli_corpus through tests/fuzz/fuzz_cli.c,
+ * tests/fuzz/corpus through tests/fuzz/fuzz_scene.c, tests/fuzz/sweep_corpus through
+ * tests/fuzz/fuzz_sweep.c and tests/fuzz/ckpt_corpus (real checkpoints) through
+ * tests/fuzz/fuzz_ckpt.c. Every input the fuzzers found a bug with
  * is kept there, so a fixed bug that comes back fails here (a crash, a sanitizer report, a
  * leak under ASan) without clang or libFuzzer. */
 #include "ns_test.h"
@@ -19,6 +21,12 @@
 #define LLVMFuzzerTestOneInput fuzz_scene_one
 #include "fuzz/fuzz_scene.c"
 #undef LLVMFuzzerTestOneInput
+#define LLVMFuzzerTestOneInput fuzz_sweep_one
+#include "fuzz/fuzz_sweep.c"
+#undef LLVMFuzzerTestOneInput
+#define LLVMFuzzerTestOneInput fuzz_ckpt_one
+#include "fuzz/fuzz_ckpt.c"
+#undef LLVMFuzzerTestOneInput
 
 typedef struct {
   char *data;
@@ -26,7 +34,7 @@ typedef struct {
   char name[256];
 } Input;
 
-/* Every regular file of dir (at most 64 kB of each, the fuzzers' -max_len is below). */
+/* Every regular file of dir (at most 1 MiB of each, the fuzzers' -max_len). */
 static int read_corpus(const char *dir, Input **out) {
   DIR *d = opendir(dir);
   assert_non_null(d);
@@ -40,8 +48,8 @@ static int read_corpus(const char *dir, Input **out) {
     if (!f) continue;
     if (n == cap) *out = realloc(*out, (size_t)(cap = cap ? 2 * cap : 64) * sizeof **out);
     Input *in = &(*out)[n++];
-    in->data = malloc(1 << 16);
-    in->size = fread(in->data, 1, 1 << 16, f);
+    in->data = malloc(1 << 20);
+    in->size = fread(in->data, 1, 1 << 20, f);
     snprintf(in->name, sizeof in->name, "%s", e->d_name);
     fclose(f);
   }
@@ -77,10 +85,22 @@ static void test_scene_corpus(void **st) {
   replay("tests/fuzz/corpus", fuzz_scene_one);
 }
 
+static void test_sweep_corpus(void **st) {
+  (void)st;
+  replay("tests/fuzz/sweep_corpus", fuzz_sweep_one);
+}
+
+static void test_ckpt_corpus(void **st) {
+  (void)st;
+  replay("tests/fuzz/ckpt_corpus", fuzz_ckpt_one);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_scene_corpus),
       cmocka_unit_test(test_cli_corpus),
+      cmocka_unit_test(test_sweep_corpus),
+      cmocka_unit_test(test_ckpt_corpus),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

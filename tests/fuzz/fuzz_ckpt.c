@@ -1,0 +1,66 @@
+/* libFuzzer target for the checkpoint reader. The input is written as c.ckpt.h5 in a private
+ * temporary directory and resumed in-process by the real command line,
+ *   nervesim run --resume c.ckpt.h5 -o r.h5 --quiet --force
+ * (cli_main), which is every call a resume makes: ckpt_open_read (HDF5 open, /checkpoint and
+ * its format), ckpt_read_info, the checkpoint's own scene (ckpt_read_scene: the /scene ini text
+ * through the scene parser and validation, ckpt_check_scene), the geometry, the modules' state
+ * tables (ckpt_table on /state/loop, /state/elec..., the counts checked) and the checksum
+ * (ckpt_finish), the step range, the /fields copy. NERVESIM_STOP_AFTER_STEPS=0 stops the
+ * resumed run after its first step (which writes r.ckpt.h5, the stop's checkpoint), so an
+ * input costs one step whatever t_end it names. -o is given so the output path the checkpoint
+ * records is never written to. Seeds (tests/fuzz/ckpt_corpus): real checkpoints of
+ * scenes/bundle_electrical.ini --set scene.t_end_ms=0.5 --checkpoint-every-ms 0.2 stopped at
+ * steps 1, 41, 81 of 100. Built and run by `make fuzz-ckpt` (part of `make verify`);
+ * tests/test_fuzz_replay.c replays the corpus in `make check`. */
+#include <fcntl.h>
+#include <signal.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "../../src/cli.h"
+
+static char fzk_dir[64];
+static int fzk_home = -1;
+
+static void fzk_cleanup(void) {
+  if (!fzk_dir[0]) return;
+  char cmd[128];
+  snprintf(cmd, sizeof cmd, "rm -rf '%s'", fzk_dir);
+  if (system(cmd)) fzk_dir[0] = 0;
+}
+
+static void fzk_enter(void) {
+  if (fzk_home < 0 && (fzk_home = open(".", O_RDONLY | O_DIRECTORY)) < 0) abort();
+  if (fzk_dir[0]) {
+    if (chdir(fzk_dir)) abort();
+    return;
+  }
+  H5dont_atexit();
+  snprintf(fzk_dir, sizeof fzk_dir, "/tmp/ns_fuzz_ckpt_XXXXXX");
+  if (!mkdtemp(fzk_dir) || chdir(fzk_dir)) abort();
+  atexit(fzk_cleanup);
+}
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
+  fzk_enter();
+  FILE *f = fopen("c.ckpt.h5", "wb");
+  if (!f) abort();
+  if (size && fwrite(data, 1, size, f) != size) abort();
+  if (fclose(f)) abort();
+  char *argv[] = {"nervesim", "run", "--resume", "c.ckpt.h5", "-o", "r.h5", "--quiet", "--force",
+                  "--threads", "1", NULL};
+  struct sigaction old[2]; /* cmd_run installs the stop handlers: the fuzzer's come back */
+  sigaction(SIGINT, NULL, &old[0]), sigaction(SIGTERM, NULL, &old[1]);
+  setenv("NERVESIM_STOP_AFTER_STEPS", "0", 1);
+  cli_main(10, argv);
+  unsetenv("NERVESIM_STOP_AFTER_STEPS");
+  sigaction(SIGINT, &old[0], NULL), sigaction(SIGTERM, &old[1], NULL);
+  fflush(stdout);
+  /* an HDF5 file or object left open is a leak LeakSanitizer does not see (HDF5 holds it) */
+  if (H5Fget_obj_count(H5F_OBJ_ALL, H5F_OBJ_ALL) != 0) abort();
+  if (fchdir(fzk_home)) abort();
+  return 0;
+}
