@@ -619,7 +619,7 @@ int cmd_sweep(const SweepArgs *c, const char *self) {
         snprintf(lock, sizeof lock, "%s/%s.lock", w->out_dir, name);
         ckpt_path_for(out, ckpt, sizeof ckpt);
         /* stopped with its state saved (killed outright it has no checkpoint: a failure) */
-        int stop = (code == 128 + SIGINT || code == 128 + SIGTERM) && access(ckpt, F_OK) == 0;
+        int stop = ckpt_stop_exit(code) && access(ckpt, F_OK) == 0;
         const char *what = code == 0 ? "ok" : stop ? "interrupted"
                            : code == NS_EXIT_NUMERIC ? "FAILED (numerical trouble)"
                            : "FAILED (could not run)";
