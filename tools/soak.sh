@@ -12,6 +12,9 @@
 #   SOAK_SCENES ("electrical coupled"), SOAK_KEEP=1 keeps every output and log.
 # Exit status 0 when every output matched and every exit status was the expected one.
 #
+# The runs get SIGHUP at its default disposition (env --default-signal): under nohup or a CI
+# runner it is inherited as ignored, which nervesim honours.
+#
 # Expected exit statuses: 0 (complete); 137 after SIGKILL; after SIGTERM/SIGHUP 128+N with
 # "stopped by" and the checkpoint saved (a graceful stop), or 128+N without it when the signal
 # came before the handlers were installed (counted as "early"). Anything else is a failure.
@@ -66,7 +69,7 @@ for sc in $SCENES; do
       log="$d/t$trials.a$attempt.log"
       if (( k < want )); then
         sig=${SIGS[$(( kills % ${#SIGS[@]} ))]}
-        "$NS" "${cmd[@]}" >"$log" 2>&1 &
+        env --default-signal=HUP "$NS" "${cmd[@]}" >"$log" 2>&1 &
         pid=$!
         sleep "$(rand_delay "$T")"
         kill -s "$sig" "$pid" 2>/dev/null
