@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Kill-and-resume soak: each scene is run with periodic checkpoints, killed at random moments
-# (the signals in rotation), resumed from its last checkpoint (or started again when none was
+# (the signals in rotation; a resumed run is killed within the time its checkpoint leaves),
+# resumed from its last checkpoint (or started again when none was
 # written yet) until it completes, and every completed output is compared with an
 # uninterrupted reference run (h5diff -r: every dataset and attribute, exactly). A trial
 # takes one kill or two (the second hits the resumed run), alternately, until N kills per
@@ -38,8 +39,14 @@ scene_args() { # NAME -> the scene, its overrides and the checkpoint interval (l
 
 signum() { kill -l "$1"; }
 now_ms() { echo $(( $(date +%s%N) / 1000000 )); }
-# a random delay in [0.02, 1.1] x T ms, as seconds for sleep
-rand_delay() { awk -v t="$1" -v r="$RANDOM" 'BEGIN { printf "%.3f", (0.02 + 1.08 * r / 32767) * t / 1000 }'; }
+# a random delay in [0.02, 1] x T ms, as seconds for sleep
+rand_delay() { awk -v t="$1" -v r="$RANDOM" 'BEGIN { printf "%.3f", (0.02 + 0.98 * r / 32767) * t / 1000 }'; }
+# T_ms x the fraction of the run a checkpoint leaves (its time_ms against t_end), at least 0.1
+remaining_ms() {
+  local t
+  t=$(h5dump -a /checkpoint/time_ms "$2" 2>/dev/null | awk '/\(0\)/ { print $2 }')
+  awk -v T="$1" -v t="${t:-0}" -v e="$3" 'BEGIN { f = 1 - t / e; if (f < 0.1) f = 0.1; printf "%d", T * f }'
+}
 
 total_fail=0
 mkdir -p "$DIR"
@@ -48,6 +55,7 @@ for sc in $SCENES; do
   read -r -a words <<<"$(scene_args "$sc")"
   every=${words[-1]}
   unset 'words[-1]'
+  t_end=$(sed -n 's/.*scene\.t_end_ms=\([0-9.]*\).*/\1/p' <<<"${words[*]}")
   d="$DIR/$sc"
   rm -rf "$d" && mkdir -p "$d"
   t0=$(now_ms)
@@ -63,7 +71,7 @@ for sc in $SCENES; do
     want=$(( 1 + (trials + 1) % 2 ))
     (( want > N - kills )) && want=$(( N - kills ))
     cmd=(run "${words[@]}" -o "$out" --checkpoint-every-ms "$every" --quiet --threads "$THREADS")
-    done_ok=0 k=0 attempt=0 tfail=""
+    done_ok=0 k=0 attempt=0 tfail="" Tleft=$T
     while (( !done_ok && attempt < 40 )); do
       attempt=$((attempt + 1))
       log="$d/t$trials.a$attempt.log"
@@ -71,7 +79,7 @@ for sc in $SCENES; do
         sig=${SIGS[$(( kills % ${#SIGS[@]} ))]}
         env --default-signal=HUP "$NS" "${cmd[@]}" >"$log" 2>&1 &
         pid=$!
-        sleep "$(rand_delay "$T")"
+        sleep "$(rand_delay "$Tleft")"
         kill -s "$sig" "$pid" 2>/dev/null
         { wait "$pid"; } 2>/dev/null; rc=$? # no "Killed" line from bash
         if (( rc == 0 )); then
@@ -93,10 +101,10 @@ for sc in $SCENES; do
       if [[ -f $out ]]; then done_ok=1; break; fi
       if [[ -f $ckpt ]]; then
         cmd=(run --resume "$ckpt" -o "$out" --checkpoint-every-ms "$every" --quiet --threads "$THREADS")
-        resumes=$((resumes + 1))
+        resumes=$((resumes + 1)) Tleft=$(remaining_ms "$T" "$ckpt" "$t_end")
       else
         cmd=(run "${words[@]}" -o "$out" --checkpoint-every-ms "$every" --quiet --threads "$THREADS")
-        restarts=$((restarts + 1))
+        restarts=$((restarts + 1)) Tleft=$T
       fi
     done
     if [[ -z $tfail && $done_ok == 1 ]]; then
