@@ -89,7 +89,7 @@ for sc in $SCENES; do
           if (( rc == 128 + $(signum "$sig") )); then
             if [[ $sig != KILL ]]; then
               if grep -q "stopped by" "$log" && [[ -f $ckpt ]]; then graceful=$((graceful + 1))
-              else early=$((early + 1)); fi
+              else early=$((early + 1)); cp "$log" "$d/early$early.log"; fi # kept
             fi
           else tfail="attempt $attempt: exit $rc after SIG$sig"; fi
         fi
