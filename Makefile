@@ -167,6 +167,8 @@ deps:
 
 # Coverage-guided fuzzing of the scene parser and geometry (clang + libFuzzer, ASan, UBSan).
 # Crashes land in build/fuzz/ and become tests/bad_scenes or tests/fuzz/corpus entries.
+# UBSAN_OPTIONS=halt_on_error=1 for every target: the builds keep UBSan recoverable, and with
+# -close_fd_mask=3 a report that did not stop the run would not even be seen.
 FUZZ_SECONDS ?= 60
 FUZZ_SRC = tests/fuzz/fuzz_scene.c src/scene.c src/scene_keys.c src/geometry.c \
            src/geometry_mesh.c src/grid.c src/common.c
@@ -174,7 +176,7 @@ fuzz:
 	@mkdir -p build/fuzz/corpus
 	clang -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -g -O1 -Iinclude \
 	  -fsanitize=fuzzer,address,undefined $(FUZZ_SRC) -linih -lm -o build/fuzz/fuzz_scene
-	cd build/fuzz && ./fuzz_scene -max_total_time=$(FUZZ_SECONDS) -max_len=4096 \
+	cd build/fuzz && UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 ./fuzz_scene -max_total_time=$(FUZZ_SECONDS) -max_len=4096 \
 	  -timeout=10 corpus ../../tests/fuzz/corpus
 
 # The command line (tests/fuzz/fuzz_cli.c: argv words, one per line, through cli_parse and
@@ -189,7 +191,7 @@ fuzz-cli: depcheck
 	clang -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -g -O1 -Wno-unknown-pragmas \
 	  $(filter-out -MMD -MP,$(CPPFLAGS)) -fsanitize=fuzzer,address,undefined \
 	  $(FUZZ_CLI_SRC) $(FUZZ_CLI_LIBS) -o build/fuzz/fuzz_cli
-	cd build/fuzz && ./fuzz_cli -max_total_time=$(FUZZ_SECONDS) -max_len=2048 -timeout=20 \
+	cd build/fuzz && UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 ./fuzz_cli -max_total_time=$(FUZZ_SECONDS) -max_len=2048 -timeout=20 \
 	  -close_fd_mask=3 -artifact_prefix=$(CURDIR)/build/fuzz/ -dict=../../tests/fuzz/cli.dict \
 	  cli_corpus ../../tests/fuzz/cli_corpus
 
@@ -198,7 +200,7 @@ fuzz-cli: depcheck
 # that found bugs in tests/fuzz/sweep_corpus (replayed by tests/test_fuzz_replay.c).
 fuzz-sweep: depcheck build/fuzz/fuzz_sweep
 	@mkdir -p build/fuzz/sweep_corpus
-	cd build/fuzz && ./fuzz_sweep -max_total_time=$(FUZZ_SECONDS) -max_len=4096 -timeout=20 \
+	cd build/fuzz && UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 ./fuzz_sweep -max_total_time=$(FUZZ_SECONDS) -max_len=4096 -timeout=20 \
 	  -close_fd_mask=3 -artifact_prefix=$(CURDIR)/build/fuzz/sweep- -dict=../../tests/fuzz/sweep.dict \
 	  sweep_corpus ../../tests/fuzz/sweep_corpus
 build/fuzz/fuzz_sweep: tests/fuzz/fuzz_sweep.c $(LIB_SRC) $(wildcard src/*.h src/*/*.h include/nervesim/*.h)
@@ -213,7 +215,7 @@ build/fuzz/fuzz_sweep: tests/fuzz/fuzz_sweep.c $(LIB_SRC) $(wildcard src/*.h src
 # tests/fuzz/ckpt_corpus; new inputs in build/fuzz/ckpt_corpus.
 fuzz-ckpt: depcheck build/fuzz/fuzz_ckpt
 	@mkdir -p build/fuzz/ckpt_corpus
-	cd build/fuzz && ./fuzz_ckpt -max_total_time=$(FUZZ_SECONDS) -max_len=1048576 -timeout=30 \
+	cd build/fuzz && UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 ./fuzz_ckpt -max_total_time=$(FUZZ_SECONDS) -max_len=1048576 -timeout=30 \
 	  -rss_limit_mb=4096 -close_fd_mask=3 -artifact_prefix=$(CURDIR)/build/fuzz/ckpt- \
 	  ckpt_corpus ../../tests/fuzz/ckpt_corpus
 build/fuzz/fuzz_ckpt: tests/fuzz/fuzz_ckpt.c $(LIB_SRC) $(wildcard src/*.h src/*/*.h include/nervesim/*.h)

@@ -10,9 +10,14 @@
  * input costs one step whatever t_end it names. -o is given so the output path the checkpoint
  * records is never written to. Seeds (tests/fuzz/ckpt_corpus): real checkpoints of
  * scenes/bundle_electrical.ini --set scene.t_end_ms=0.5 --checkpoint-every-ms 0.2 stopped at
- * steps 1, 41, 81 of 100. Built and run by `make fuzz-ckpt` (part of `make verify`);
+ * steps 1, 41, 81 of 100. Since the checksum covers the whole file (format 2), a mutated
+ * file is refused by ckpt_open_read; so inputs of even size are re-sealed first: when the file
+ * opens as HDF5 with a /checkpoint group, its checksum attribute is recomputed with
+ * ckpt_file_hash, and the mutated scene text, attributes and state reach the reader behind the
+ * checksum (as from a faulty writer). Odd sizes go in as they are. Built and run by `make fuzz-ckpt` (part of `make verify`);
  * tests/test_fuzz_replay.c replays the corpus in `make check`. */
 #include <fcntl.h>
+#include <inttypes.h>
 #include <signal.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -21,6 +26,8 @@
 #include <unistd.h>
 
 #include "../../src/cli.h"
+#include "nervesim/checkpoint.h"
+#include "nervesim/io.h"
 
 static char fzk_dir[64];
 static int fzk_home = -1;
@@ -39,9 +46,23 @@ static void fzk_enter(void) {
     return;
   }
   H5dont_atexit();
+  H5Eset_auto2(H5E_DEFAULT, NULL, NULL); /* the re-seal's open of a broken file: no stack */
   snprintf(fzk_dir, sizeof fzk_dir, "/tmp/ns_fuzz_ckpt_XXXXXX");
   if (!mkdtemp(fzk_dir) || chdir(fzk_dir)) abort();
   atexit(fzk_cleanup);
+}
+
+static void fzk_reseal(void) {
+  hid_t f = H5Fopen("c.ckpt.h5", H5F_ACC_RDWR, H5P_DEFAULT);
+  if (f < 0) return;
+  uint64_t h;
+  NsError err;
+  char hex[32];
+  if (io_exists(f, "/checkpoint") && !ckpt_file_hash(f, "c.ckpt.h5", &h, &err)) {
+    snprintf(hex, sizeof hex, "%016" PRIx64, h);
+    io_attr_str(f, "/checkpoint", "checksum", hex, NULL);
+  }
+  H5Fclose(f);
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
@@ -50,6 +71,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   if (!f) abort();
   if (size && fwrite(data, 1, size, f) != size) abort();
   if (fclose(f)) abort();
+  if (size % 2 == 0) fzk_reseal();
   char *argv[] = {"nervesim", "run", "--resume", "c.ckpt.h5", "-o", "r.h5", "--quiet", "--force",
                   "--threads", "1", NULL};
   struct sigaction old[2]; /* cmd_run installs the stop handlers: the fuzzer's come back */
