@@ -52,16 +52,24 @@ static void fzk_enter(void) {
   atexit(fzk_cleanup);
 }
 
+/* The hash is taken as ckpt_open_read takes it (io_open_read, /checkpoint and its format read
+ * first, then ckpt_file_hash on the read-only file); only a file that hashes is opened to
+ * write its checksum. The order matters: HDF5 1.10.8 dies (SEGV in H5A__close under
+ * H5Aiterate2) hashing tests/fuzz/ckpt_crashes/hdf5_attr_iterate_segv after a bare H5Fopen,
+ * while the reader's sequence refuses it ("cannot read /scene"). */
 static void fzk_reseal(void) {
-  hid_t f = H5Fopen("c.ckpt.h5", H5F_ACC_RDWR, H5P_DEFAULT);
+  NsError err;
+  hid_t f = io_open_read("c.ckpt.h5", &err);
   if (f < 0) return;
   uint64_t h;
-  NsError err;
-  char hex[32];
-  if (io_exists(f, "/checkpoint") && !ckpt_file_hash(f, "c.ckpt.h5", &h, &err)) {
-    snprintf(hex, sizeof hex, "%016" PRIx64, h);
-    io_attr_str(f, "/checkpoint", "checksum", hex, NULL);
-  }
+  char fmt[128], hex[32];
+  int ok = io_exists(f, "/checkpoint") &&
+           !io_read_attr_str(f, "/checkpoint", "format", fmt, sizeof fmt, NULL) &&
+           !ckpt_file_hash(f, "c.ckpt.h5", &h, &err);
+  H5Fclose(f);
+  if (!ok || (f = H5Fopen("c.ckpt.h5", H5F_ACC_RDWR, H5P_DEFAULT)) < 0) return;
+  snprintf(hex, sizeof hex, "%016" PRIx64, h);
+  io_attr_str(f, "/checkpoint", "checksum", hex, NULL);
   H5Fclose(f);
 }
 
