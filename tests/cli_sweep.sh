@@ -69,7 +69,9 @@ else bad sweep_rerun_after_sigkill "rc=$rc $msg; $(ls "$T/k")"; fi
 
 # (3) a second sweep while the first runs: "running elsewhere", exit 7, no log overwritten
 sweep_file "$T/b.ini" "$T/b" 150
-"$NS" sweep "$T/b.ini" -j 2 --threads 1 >"$T/b1.out" 2>&1 &
+# SIGHUP at its default disposition: under nohup or a CI runner it is inherited as ignored,
+# which nervesim honours (and the test below would then wait for the whole sweep)
+env --default-signal=HUP "$NS" sweep "$T/b.ini" -j 2 --threads 1 >"$T/b1.out" 2>&1 &
 sp=$!; pids_to_reap+=("$sp")
 for i in $(seq 100); do [ -s "$T/b/a0.lock" ] && [ -s "$T/b/a1.lock" ] && break; sleep 0.1; done
 sleep 0.3
