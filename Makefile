@@ -170,7 +170,7 @@ deps:
 # UBSAN_OPTIONS=halt_on_error=1 for every target: the builds keep UBSan recoverable, and with
 # -close_fd_mask=3 a report that did not stop the run would not even be seen.
 FUZZ_SECONDS ?= 60
-FUZZ_SRC = tests/fuzz/fuzz_scene.c src/scene.c src/scene_keys.c src/geometry.c \
+FUZZ_SRC = tests/fuzz/fuzz_scene.c src/scene.c src/scene_keys.c src/scene_validate.c src/scene_print.c src/geometry.c \
            src/geometry_mesh.c src/grid.c src/common.c
 fuzz:
 	@mkdir -p build/fuzz/corpus

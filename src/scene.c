@@ -13,7 +13,6 @@
 #define INI_LINE_LIMIT 199 /* inih's INI_MAX_LINE (200) less the terminator */
 
 static void *field(Scene *s, const NsKey *k) { return (char *)s + k->offset; }
-static const void *cfield(const Scene *s, const NsKey *k) { return (const char *)s + k->offset; }
 
 /* ---- suggestions ---------------------------------------------------------------------- */
 
@@ -114,7 +113,7 @@ static int parse_number(const char *text, double *out) {
   return NS_OK;
 }
 
-static void range_text(const NsKey *k, char *buf, size_t len) {
+void scene_range_text(const NsKey *k, char *buf, size_t len) {
   if (k->max >= 1e299)
     snprintf(buf, len, "[%g, inf)", k->min);
   else
@@ -179,7 +178,7 @@ static int parse_list(const char *text, NsList *list, int append, const NsKey *k
     }
     if (v < k->min || v > k->max) {
       char r[64];
-      range_text(k, r, sizeof r);
+      scene_range_text(k, r, sizeof r);
       ns_err(err, "%s[%s] %s: entry %g (item %d) is out of range; accepted %s %s", where,
               k->section, k->key, v, item, r, k->unit);
       return NS_ERR_INPUT;
@@ -206,7 +205,7 @@ static void trim(char *t) {
 static int key_assign(Scene *s, const NsKey *k, const char *text, int append, NsError *err,
                       const char *where, int *trailing) {
   char r[64];
-  range_text(k, r, sizeof r);
+  scene_range_text(k, r, sizeof r);
   switch (k->type) {
   case NS_KEY_DOUBLE: {
     double v;
@@ -589,185 +588,4 @@ int scene_set(Scene *s, const char *assignment, NsError *err) {
   if (st) return st;
   *s = trial;
   return NS_OK;
-}
-
-int scene_check_steps(const Scene *s, NsError *err) {
-  if (!s->membrane.enabled) return NS_OK;
-  const double steps = (s->scene.t_end_ms + s->numerics.settle_ms) / (s->numerics.dt_us * 1e-3);
-  if (steps > s->numerics.max_steps) {
-    ns_err(err, "scene: (t_end_ms + settle_ms) / dt_us = (%g + %g) ms / %g us = %.3g membrane "
-            "steps, more than [numerics] max_steps = %.3g (a larger dt_us, or raise max_steps "
-            "if this is meant)", s->scene.t_end_ms, s->numerics.settle_ms, s->numerics.dt_us,
-            steps, s->numerics.max_steps);
-    return NS_ERR_INPUT;
-  }
-  return NS_OK;
-}
-
-int scene_validate(const Scene *s, NsError *err) {
-  const char *w = "scene: ";
-  if (scene_check_steps(s, err)) return NS_ERR_INPUT;
-  if (s->load.off_ms < s->load.on_ms) {
-    ns_err(err, "%s[load] off_ms = %g is before on_ms = %g", w, s->load.off_ms, s->load.on_ms);
-    return NS_ERR_INPUT;
-  }
-  if (s->load.ramp_ms > 0 && s->load.on_ms + s->load.ramp_ms > s->load.off_ms) {
-    ns_err(err, "%s[load] ramp_ms = %g does not fit between on_ms = %g and off_ms = %g", w,
-            s->load.ramp_ms, s->load.on_ms, s->load.off_ms);
-    return NS_ERR_INPUT;
-  }
-  if (s->load.type == NS_LOAD_PRESSURE && !(s->load.pressure_kPa > 0)) {
-    ns_err(err, "%s[load] type = pressure needs pressure_kPa > 0", w);
-    return NS_ERR_INPUT;
-  }
-  if (s->load.type == NS_LOAD_STRETCH && !(s->load.stretch_percent > 0)) {
-    ns_err(err, "%s[load] type = stretch needs stretch_percent > 0", w);
-    return NS_ERR_INPUT;
-  }
-  if (s->load.type != NS_LOAD_PRESSURE && s->load.pressure_kPa > 0) {
-    ns_err(err, "%s[load] pressure_kPa = %g is set but type is not pressure", w,
-            s->load.pressure_kPa);
-    return NS_ERR_INPUT;
-  }
-  if (s->load.type != NS_LOAD_STRETCH && s->load.stretch_percent > 0) {
-    ns_err(err, "%s[load] stretch_percent = %g is set but type is not stretch", w,
-            s->load.stretch_percent);
-    return NS_ERR_INPUT;
-  }
-  if (s->bundle.layout == NS_LAYOUT_LIST) {
-    const NsList *c = &s->bundle.centres_um, *d = &s->bundle.diameters_um;
-    if (c->n == 0 || c->n % 2) {
-      ns_err(err, "%s[bundle] layout = list needs centres_um as x,y pairs (got %d numbers)", w,
-              c->n);
-      return NS_ERR_INPUT;
-    }
-    if (d->n != 1 && d->n != c->n / 2) {
-      ns_err(err, "%s[bundle] diameters_um has %d entries for %d fibres (give one, or one "
-              "per fibre)", w, d->n, c->n / 2);
-      return NS_ERR_INPUT;
-    }
-  } else if (s->bundle.centres_um.n || s->bundle.diameters_um.n) {
-    ns_err(err, "%s[bundle] centres_um/diameters_um need layout = list", w);
-    return NS_ERR_INPUT;
-  }
-  const NsList *hs = &s->material.hardening_stress_GPa, *he = &s->material.hardening_strain;
-  if (s->material.hardening != NS_HARDENING_ELASTIC && (hs->n < 1 || hs->n != he->n || hs->n > 16)) {
-    ns_err(err, "%s[material] hardening_stress_GPa and hardening_strain need the same number "
-            "of points (1 to 16; got %d and %d)", w, hs->n, he->n);
-    return NS_ERR_INPUT;
-  }
-  for (int i = 1; i < hs->n && i < he->n; i++)
-    if (!(he->v[i] > he->v[i - 1])) {
-      ns_err(err, "%s[material] hardening_strain must increase (point %d)", w, i + 1);
-      return NS_ERR_INPUT;
-    }
-  if (s->material.region_E_GPa.n && s->material.region_E_GPa.n != 3) {
-    ns_err(err, "%s[material] region_E_GPa needs 3 values (ECM, ICM, myelin)", w);
-    return NS_ERR_INPUT;
-  }
-  if (s->material.region_nu.n && s->material.region_nu.n != 3) {
-    ns_err(err, "%s[material] region_nu needs 3 values (ECM, ICM, myelin)", w);
-    return NS_ERR_INPUT;
-  }
-  int implicit_cable = s->cable.method == NS_CABLE_IMPLICIT || s->cable.method == NS_CABLE_CN ||
-                       s->cable.method == NS_CABLE_TRBDF2;
-  if (s->numerics.current_coupling == NS_COUPLING_LINEARIZED && !implicit_cable) {
-    ns_err(err, "%s[numerics] current_coupling = linearized needs [cable] method = implicit, "
-            "cn or trbdf2 (an explicit or RKL2 cable step has no implicit system to linearise "
-            "in)", w);
-    return NS_ERR_INPUT;
-  }
-  const NsList *edges[3] = {&s->grid.x_edges_um, &s->grid.y_edges_um, &s->grid.z_edges_um};
-  for (int a = 0; a < 3; a++) {
-    const NsList *e = edges[a];
-    if (e->n == 1) {
-      ns_err(err, "%s[grid] %c_edges_um needs at least two node coordinates", w, 'x' + a);
-      return NS_ERR_INPUT;
-    }
-    for (int i = 1; i < e->n; i++)
-      if (!(e->v[i] > e->v[i - 1])) {
-        ns_err(err, "%s[grid] %c_edges_um must increase (entry %d: %g after %g)", w, 'x' + a,
-                i + 1, e->v[i], e->v[i - 1]);
-        return NS_ERR_INPUT;
-      }
-  }
-  return NS_OK;
-}
-
-void scene_value_text(const Scene *s, const NsKey *k, char *buf, size_t len) {
-  const void *f = cfield(s, k);
-  switch (k->type) {
-  case NS_KEY_DOUBLE: snprintf(buf, len, "%.17g", *(const double *)f); break;
-  case NS_KEY_INT: snprintf(buf, len, "%d", *(const int *)f); break;
-  case NS_KEY_BOOL: snprintf(buf, len, "%s", *(const int *)f ? "true" : "false"); break;
-  case NS_KEY_STRING: snprintf(buf, len, "%s", (const char *)f); break;
-  case NS_KEY_ENUM: {
-    int idx = *(const int *)f, i = 0;
-    const char *p = k->choices;
-    while (i < idx && (p = strchr(p, '|'))) p++, i++;
-    size_t l = p ? strcspn(p, "|") : 0;
-    snprintf(buf, len, "%.*s", (int)l, p ? p : "");
-    break;
-  }
-  case NS_KEY_LIST: {
-    const NsList *l = f;
-    size_t used = 0;
-    buf[0] = 0;
-    for (int i = 0; i < l->n && used < len; i++)
-      used += (size_t)snprintf(buf + used, len - used, i ? ", %.17g" : "%.17g", l->v[i]);
-    break;
-  }
-  }
-}
-
-/* Shortest text that reads back to the same double, for the printed scene. */
-static void short_value(const Scene *s, const NsKey *k, char *buf, size_t len) {
-  if (k->type == NS_KEY_DOUBLE) {
-    double v = *(const double *)cfield(s, k);
-    for (int p = 6; p <= 17; p++) {
-      snprintf(buf, len, "%.*g", p, v);
-      if (strtod(buf, NULL) == v) return;
-    }
-  }
-  scene_value_text(s, k, buf, len);
-}
-
-void scene_print(FILE *f, const Scene *s) {
-  size_t n;
-  const NsKey *k = scene_keys(&n);
-  const char *sec = "";
-  char buf[NS_ERR_MAX * 2];
-  Scene d;
-  scene_defaults(&d);
-  for (size_t i = 0; i < n; i++) {
-    short_value(s, &k[i], buf, sizeof buf);
-    if (k[i].quiet) {
-      char dv[NS_ERR_MAX * 2];
-      short_value(&d, &k[i], dv, sizeof dv);
-      if (!strcmp(dv, buf)) continue;
-    }
-    if (strcmp(sec, k[i].section)) fprintf(f, "%s[%s]\n", i ? "\n" : "", sec = k[i].section);
-    fprintf(f, "%s = %s\n", k[i].key, buf);
-  }
-}
-
-void scene_print_reference(FILE *f) {
-  size_t n;
-  const NsKey *k = scene_keys(&n);
-  const char *sec = "";
-  for (size_t i = 0; i < n; i++) {
-    if (strcmp(sec, k[i].section)) {
-      fprintf(f, "\n**[%s]**\n\n| key | type | unit | default | range / choices | meaning |\n"
-                 "|---|---|---|---|---|---|\n", sec = k[i].section);
-    }
-    static const char *tn[] = {"number", "integer", "bool", "text", "choice", "list"};
-    char range[128] = "";
-    if (k[i].type == NS_KEY_ENUM) snprintf(range, sizeof range, "%s", k[i].choices);
-    else if (k[i].type == NS_KEY_DOUBLE || k[i].type == NS_KEY_INT || k[i].type == NS_KEY_LIST)
-      range_text(&k[i], range, sizeof range);
-    for (char *p = range; *p; p++)
-      if (*p == '|') *p = '/';
-    fprintf(f, "| `%s` | %s | %s | %s | %s | %s |\n", k[i].key, tn[k[i].type], k[i].unit,
-            *k[i].dflt ? k[i].dflt : "(empty)", range, k[i].doc);
-  }
 }

@@ -193,5 +193,7 @@ int ns_ini_parse_text(NsIniReader *r, NsIniHandler h, void *user);
 void scene_value_text(const Scene *s, const NsKey *k, char *buf, size_t len);
 /* The resolved scene as INI text. */
 void scene_print(FILE *f, const Scene *s);
+/* A key's accepted range as text, "[min, max]" or "[min, inf)". */
+void scene_range_text(const NsKey *k, char *buf, size_t len);
 /* The key reference as a Markdown table (README) */
 void scene_print_reference(FILE *f);

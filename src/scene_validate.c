@@ -1,0 +1,111 @@
+/* Scene validation: the cross-key checks (contradictory loads, list lengths, step counts) that
+ * no single key's range can express; geometry checks that need the derived bundle are in
+ * bundle_create. */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "nervesim/scene.h"
+
+int scene_check_steps(const Scene *s, NsError *err) {
+  if (!s->membrane.enabled) return NS_OK;
+  const double steps = (s->scene.t_end_ms + s->numerics.settle_ms) / (s->numerics.dt_us * 1e-3);
+  if (steps > s->numerics.max_steps) {
+    ns_err(err, "scene: (t_end_ms + settle_ms) / dt_us = (%g + %g) ms / %g us = %.3g membrane "
+            "steps, more than [numerics] max_steps = %.3g (a larger dt_us, or raise max_steps "
+            "if this is meant)", s->scene.t_end_ms, s->numerics.settle_ms, s->numerics.dt_us,
+            steps, s->numerics.max_steps);
+    return NS_ERR_INPUT;
+  }
+  return NS_OK;
+}
+
+int scene_validate(const Scene *s, NsError *err) {
+  const char *w = "scene: ";
+  if (scene_check_steps(s, err)) return NS_ERR_INPUT;
+  if (s->load.off_ms < s->load.on_ms) {
+    ns_err(err, "%s[load] off_ms = %g is before on_ms = %g", w, s->load.off_ms, s->load.on_ms);
+    return NS_ERR_INPUT;
+  }
+  if (s->load.ramp_ms > 0 && s->load.on_ms + s->load.ramp_ms > s->load.off_ms) {
+    ns_err(err, "%s[load] ramp_ms = %g does not fit between on_ms = %g and off_ms = %g", w,
+            s->load.ramp_ms, s->load.on_ms, s->load.off_ms);
+    return NS_ERR_INPUT;
+  }
+  if (s->load.type == NS_LOAD_PRESSURE && !(s->load.pressure_kPa > 0)) {
+    ns_err(err, "%s[load] type = pressure needs pressure_kPa > 0", w);
+    return NS_ERR_INPUT;
+  }
+  if (s->load.type == NS_LOAD_STRETCH && !(s->load.stretch_percent > 0)) {
+    ns_err(err, "%s[load] type = stretch needs stretch_percent > 0", w);
+    return NS_ERR_INPUT;
+  }
+  if (s->load.type != NS_LOAD_PRESSURE && s->load.pressure_kPa > 0) {
+    ns_err(err, "%s[load] pressure_kPa = %g is set but type is not pressure", w,
+            s->load.pressure_kPa);
+    return NS_ERR_INPUT;
+  }
+  if (s->load.type != NS_LOAD_STRETCH && s->load.stretch_percent > 0) {
+    ns_err(err, "%s[load] stretch_percent = %g is set but type is not stretch", w,
+            s->load.stretch_percent);
+    return NS_ERR_INPUT;
+  }
+  if (s->bundle.layout == NS_LAYOUT_LIST) {
+    const NsList *c = &s->bundle.centres_um, *d = &s->bundle.diameters_um;
+    if (c->n == 0 || c->n % 2) {
+      ns_err(err, "%s[bundle] layout = list needs centres_um as x,y pairs (got %d numbers)", w,
+              c->n);
+      return NS_ERR_INPUT;
+    }
+    if (d->n != 1 && d->n != c->n / 2) {
+      ns_err(err, "%s[bundle] diameters_um has %d entries for %d fibres (give one, or one "
+              "per fibre)", w, d->n, c->n / 2);
+      return NS_ERR_INPUT;
+    }
+  } else if (s->bundle.centres_um.n || s->bundle.diameters_um.n) {
+    ns_err(err, "%s[bundle] centres_um/diameters_um need layout = list", w);
+    return NS_ERR_INPUT;
+  }
+  const NsList *hs = &s->material.hardening_stress_GPa, *he = &s->material.hardening_strain;
+  if (s->material.hardening != NS_HARDENING_ELASTIC && (hs->n < 1 || hs->n != he->n || hs->n > 16)) {
+    ns_err(err, "%s[material] hardening_stress_GPa and hardening_strain need the same number "
+            "of points (1 to 16; got %d and %d)", w, hs->n, he->n);
+    return NS_ERR_INPUT;
+  }
+  for (int i = 1; i < hs->n && i < he->n; i++)
+    if (!(he->v[i] > he->v[i - 1])) {
+      ns_err(err, "%s[material] hardening_strain must increase (point %d)", w, i + 1);
+      return NS_ERR_INPUT;
+    }
+  if (s->material.region_E_GPa.n && s->material.region_E_GPa.n != 3) {
+    ns_err(err, "%s[material] region_E_GPa needs 3 values (ECM, ICM, myelin)", w);
+    return NS_ERR_INPUT;
+  }
+  if (s->material.region_nu.n && s->material.region_nu.n != 3) {
+    ns_err(err, "%s[material] region_nu needs 3 values (ECM, ICM, myelin)", w);
+    return NS_ERR_INPUT;
+  }
+  int implicit_cable = s->cable.method == NS_CABLE_IMPLICIT || s->cable.method == NS_CABLE_CN ||
+                       s->cable.method == NS_CABLE_TRBDF2;
+  if (s->numerics.current_coupling == NS_COUPLING_LINEARIZED && !implicit_cable) {
+    ns_err(err, "%s[numerics] current_coupling = linearized needs [cable] method = implicit, "
+            "cn or trbdf2 (an explicit or RKL2 cable step has no implicit system to linearise "
+            "in)", w);
+    return NS_ERR_INPUT;
+  }
+  const NsList *edges[3] = {&s->grid.x_edges_um, &s->grid.y_edges_um, &s->grid.z_edges_um};
+  for (int a = 0; a < 3; a++) {
+    const NsList *e = edges[a];
+    if (e->n == 1) {
+      ns_err(err, "%s[grid] %c_edges_um needs at least two node coordinates", w, 'x' + a);
+      return NS_ERR_INPUT;
+    }
+    for (int i = 1; i < e->n; i++)
+      if (!(e->v[i] > e->v[i - 1])) {
+        ns_err(err, "%s[grid] %c_edges_um must increase (entry %d: %g after %g)", w, 'x' + a,
+                i + 1, e->v[i], e->v[i - 1]);
+        return NS_ERR_INPUT;
+      }
+  }
+  return NS_OK;
+}
