@@ -203,11 +203,6 @@ fuzz-sweep: depcheck build/fuzz/fuzz_sweep
 	cd build/fuzz && UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 ./fuzz_sweep -max_total_time=$(FUZZ_SECONDS) -max_len=4096 -timeout=20 \
 	  -close_fd_mask=3 -artifact_prefix=$(CURDIR)/build/fuzz/sweep- -dict=../../tests/fuzz/sweep.dict \
 	  sweep_corpus ../../tests/fuzz/sweep_corpus
-build/fuzz/fuzz_sweep: tests/fuzz/fuzz_sweep.c $(LIB_SRC) $(wildcard src/*.h src/*/*.h include/nervesim/*.h)
-	@mkdir -p build/fuzz
-	clang -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -g -O1 -Wno-unknown-pragmas \
-	  $(filter-out -MMD -MP,$(CPPFLAGS)) -fsanitize=fuzzer,address,undefined \
-	  tests/fuzz/fuzz_sweep.c $(LIB_SRC) $(FUZZ_CLI_LIBS) -o build/fuzz/fuzz_sweep
 
 # The checkpoint reader (tests/fuzz/fuzz_ckpt.c: the input as a checkpoint file through
 # `run --resume` in-process: ckpt_open_read, its scene, the state tables and the checksum,
@@ -218,11 +213,14 @@ fuzz-ckpt: depcheck build/fuzz/fuzz_ckpt
 	cd build/fuzz && UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 ./fuzz_ckpt -max_total_time=$(FUZZ_SECONDS) -max_len=1048576 -timeout=30 \
 	  -rss_limit_mb=4096 -close_fd_mask=3 -artifact_prefix=$(CURDIR)/build/fuzz/ckpt- \
 	  ckpt_corpus ../../tests/fuzz/ckpt_corpus
-build/fuzz/fuzz_ckpt: tests/fuzz/fuzz_ckpt.c $(LIB_SRC) $(wildcard src/*.h src/*/*.h include/nervesim/*.h)
+# The library-wide fuzz targets (sweep file, checkpoint reader): every library source with
+# clang, rebuilt only when a source or header changed.
+build/fuzz/fuzz_sweep build/fuzz/fuzz_ckpt: build/fuzz/fuzz_%: tests/fuzz/fuzz_%.c $(LIB_SRC) \
+    $(wildcard src/*.h src/*/*.h include/nervesim/*.h)
 	@mkdir -p build/fuzz
 	clang -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -g -O1 -Wno-unknown-pragmas \
 	  $(filter-out -MMD -MP,$(CPPFLAGS)) -fsanitize=fuzzer,address,undefined \
-	  tests/fuzz/fuzz_ckpt.c $(LIB_SRC) $(FUZZ_CLI_LIBS) -o build/fuzz/fuzz_ckpt
+	  $< $(LIB_SRC) $(FUZZ_CLI_LIBS) -o $@
 
 # Kill-and-resume soak (tools/soak.sh): the electrical bundle and a short coupled scene, each
 # killed SOAK_N times at random moments (SIGKILL, SIGTERM, SIGHUP in rotation), resumed from
