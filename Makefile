@@ -191,7 +191,8 @@ run: all
 	@if [ -n "$${SUDO_UID:-}" ]; then chown -R "$$SUDO_UID:$${SUDO_GID:-$$SUDO_UID}" build out; fi
 
 DEBIAN_PKGS = build-essential pkg-config libhdf5-dev hdf5-tools libgsl-dev libinih-dev \
-              libcmocka-dev python3-matplotlib python3-h5py python3-numpy libopenmpi-dev openmpi-bin
+              libcmocka-dev python3-matplotlib python3-h5py python3-numpy python3-scipy \
+              libopenmpi-dev openmpi-bin
 deps:
 	@if [ "$$(id -u)" != 0 ]; then \
 	  echo "nervesim: make deps installs Debian packages and needs root: sudo make deps (then make run)"; \

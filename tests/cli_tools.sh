@@ -73,6 +73,32 @@ out=$("$ROOT/tools/keys_doc.py" "$T/keys.md" "$NS" 2>&1); rc=$?
 [ $rc -ne 0 ] && [ ! -e "$T/keys.md" ] && ok "keys_doc.py: a missing document is refused" \
   || no "keys_doc.py missing document: exit $rc, $out"
 
+# calibrate.py: refuses a missing or empty spec, writing nothing; recovers a known parameter
+# (the HH patch's g_Na, from the peak voltage of a direct run at g_Na = 100 mS/cm^2)
+out=$("$ROOT/tools/calibrate.py" "$T/none.ini" --out-dir "$T/cal" 2>&1); rc=$?
+[ $rc -ne 0 ] && [ ! -e "$T/cal" ] && grep -q "nothing written" <<<"$out" \
+  && ok "calibrate.py: a missing spec is refused" || no "calibrate.py missing spec: exit $rc, $out"
+printf '[calibrate]\nname = x\nscenes = hh_patch\nquantities = peak\nscenes_dir = scenes\n' >"$T/np.ini"
+out=$("$ROOT/tools/calibrate.py" "$T/np.ini" --bin "$NS" --out-dir "$T/cal" --work "$T/w" 2>&1); rc=$?
+[ $rc -ne 0 ] && [ ! -e "$T/cal" ] && grep -q "no \[param NAME\]" <<<"$out" \
+  && ok "calibrate.py: a spec without parameters is refused" || no "calibrate.py no params: exit $rc, $out"
+rm -rf "$T/w" "$T/np.ini"
+if "$NS" run "$ROOT/scenes/hh_patch.ini" --set membrane.gNa_mS_cm2=100 --threads 1 --quiet \
+     -o "$T/g.h5" >"$T/run.log" 2>&1; then
+  want=$("$NS" report --csv "$T/g.h5" | awk -F, 'NR==1{for(i=1;i<=NF;i++)h[$i]=i} NR==2{print $h["peak_V_mV"]}')
+  rm -f "$T/g.h5"
+  printf 'source,quantity,scene,fibre,unit,relation,paper,abs_floor,expr,note\nt,peak,hh_patch,1,mV,=,%s,0,peak_V_mV,\n' "$want" >"$T/v.csv"
+  printf '[calibrate]\nname = gna\nscenes = hh_patch\nquantities = ^peak$\nscenes_dir = scenes\nmax_evals = 20\ndiff_step = 0.02\n[param gNa]\nkey = membrane.gNa_mS_cm2\nx0 = 120\nlo = 60\nhi = 200\nlog = true\n' >"$T/g.ini"
+  out=$("$ROOT/tools/calibrate.py" "$T/g.ini" --bin "$NS" --values "$T/v.csv" --work "$T/w" --out-dir "$T/cal" -j 1 2>&1); rc=$?
+  got=$(awk -F, '$1=="param"{print $8}' "$T/cal/gna.csv" 2>/dev/null)
+  if [ $rc -eq 0 ] && [ -s "$T/cal/gna.md" ] && awk -v g="$got" 'BEGIN{exit !(g > 99 && g < 101)}'; then
+    ok "calibrate.py: recovers g_Na = 100 from its peak voltage (fitted $got)"
+  else no "calibrate.py recovery: exit $rc, fitted '$got', $(tail -3 <<<"$out")"; fi
+  rm -rf "$T/w" "$T/cal" "$T/g.ini" "$T/v.csv"
+else
+  no "the HH patch run for calibrate.py failed: $(tail -3 "$T/run.log")"
+fi
+
 echo "[==========] $((pass + fail)) test(s) run."
 echo "[  PASSED  ] $pass test(s)."
 [ $fail -gt 0 ] && echo "[  FAILED  ] $fail test(s), listed above."
