@@ -34,3 +34,10 @@ double couple_max_change(ptrdiff_t np, const double *restrict V_mV, const double
   }
   return d;
 }
+
+void couple_piezo_thinning(ptrdiff_t np, const double *restrict weight,
+                           const double *restrict V_mV, const double *restrict Vrest_mV,
+                           double kappa_nm_per_mV, double *restrict dt_m) {
+  for (ptrdiff_t p = 0; p < np; p++)  /* the same product as couple_piezo_eigenstrain's dt */
+    dt_m[p] = -kappa_nm_per_mV * (V_mV[p] - Vrest_mV[p]) * weight[p] * 1e-9;
+}

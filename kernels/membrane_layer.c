@@ -78,6 +78,18 @@ static double tangent(const MechMatK *m, int i, int j, int k, int l, const doubl
          2.0 * m->mu * thetab * nrm[VO[i][j]] * nrm[VO[k][l]];
 }
 
+void membrane_layer_input(double nx, double ny, const double L[6], const double S[6], double dt,
+                          double t0, LayerInput *in) {
+  /* s = z x n = (-ny, nx, 0), z = (0, 0, 1) */
+  in->e_in[0] = ny * ny * L[0] + nx * nx * L[1] - 2.0 * nx * ny * L[5];
+  in->e_in[1] = L[2];
+  in->e_in[2] = -ny * L[4] + nx * L[3];
+  in->t_out[0] = nx * nx * S[0] + ny * ny * S[1] + 2.0 * nx * ny * S[5];
+  in->t_out[1] = nx * ny * (S[1] - S[0]) + (nx * nx - ny * ny) * S[5];
+  in->t_out[2] = nx * S[4] + ny * S[3];
+  in->e_pz = log1p(dt / t0);
+}
+
 int membrane_layer_update(const MechMatK *m, const LayerInput *in, double ep6[6], double *pe,
                           LayerResult *r) {
   /* unknowns 11, 12, 13 at module slots 0, 5, 4; known 22, 33, 23 at 1, 2, 3 */

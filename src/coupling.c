@@ -21,6 +21,7 @@ struct Coupling {
   double *eig;                                 /* piezo eigenstrain, 6 x cs */
   ptrdiff_t cs;
   double *eps, *eps_pl;                        /* per patch: the solid's strains */
+  double *dt;                                  /* per patch: piezo thickness change (m) */
   long piezo_solves;
 };
 
@@ -41,7 +42,8 @@ int coupling_create(Coupling **out, const Scene *s, const Geometry *g, Elec *e, 
   if (!c->vrest || !c->vref || !c->weight || !c->cell_volume || !c->eps || !c->eps_pl)
     return NS_ERR_MEMORY;
   /* zeroed: the kernel overwrites only the cut cells, every other cell keeps 0 */
-  if (c->piezo && !(c->eig = ns_alloc_double(6 * c->cs))) return NS_ERR_MEMORY;
+  if (c->piezo && (!(c->eig = ns_alloc_double(6 * c->cs)) || !(c->dt = ns_alloc_double(np))))
+    return NS_ERR_MEMORY;
   const double *v = elec_patch_voltage(e);
   for (ptrdiff_t p = 0; p < np; p++) {
     c->vrest[p] = c->vref[p] = v[p];
@@ -59,7 +61,7 @@ int coupling_create(Coupling **out, const Scene *s, const Geometry *g, Elec *e, 
 void coupling_destroy(Coupling *c) {
   if (!c) return;
   ns_free(c->vrest), ns_free(c->vref), ns_free(c->weight), ns_free(c->cell_volume);
-  ns_free(c->eig), ns_free(c->eps), ns_free(c->eps_pl);
+  ns_free(c->eig), ns_free(c->eps), ns_free(c->eps_pl), ns_free(c->dt);
   free(c);
 }
 
@@ -73,6 +75,8 @@ int coupling_piezo(Coupling *c, NsTimers *tm) {
     couple_piezo_eigenstrain(p->n, p->cell, p->nx, p->ny, p->area, c->weight, v, c->vrest,
                              c->kappa_nm_per_mV, c->cell_volume, c->cs, c->eig);
     mechs_set_eigenstrain(c->m, c->eig, c->cs);
+    couple_piezo_thinning(p->n, c->weight, v, c->vrest, c->kappa_nm_per_mV, c->dt);
+    mechs_set_layer_thinning(c->m, c->dt); /* the layer's piezo part, at the same V */
     memcpy(c->vref, v, (size_t)p->n * sizeof(double));
     c->piezo_solves++;
     solve = 1;

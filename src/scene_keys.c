@@ -125,6 +125,11 @@ static const NsKey KEYS[] = {
      NULL, "", "trauma_onset = strain: the threshold, in the law's measure. 0.154 = Bain & "
      "Meaney's 0.18 Lagrangian axial threshold as an axial log strain (ln sqrt(1.36)); as the "
      "areal strain of an incompressible fibre it is 0.08 [docs/decisions.md]"},
+    {"membrane", "layer_strain", NS_KEY_BOOL, OFF(membrane.layer_strain), "true", 0, 1, NULL,
+     "", "the membrane's strain is the 3 nm layer's own (in-plane from the interface, through "
+     "the thickness from the traction, the piezo thinning and the layer's J2 law with its own "
+     "plastic history): it feeds strain_measure, PE and Etot; false = the cut cell's strain "
+     "(the measure before issue 14) [docs/model.md d1, docs/decisions.md]"},
     {"membrane", "trauma_conductance", NS_KEY_BOOL, OFF(membrane.trauma_conductance), "true", 0,
      1, NULL, "", "traumatised channels' g_Na and g_K scale with E_Na/E_Na0 and E_K/E_K0 (the "
      "paper: their conductivities follow the reversal potentials) [docs/model.md d1]"},

@@ -9,6 +9,7 @@
 #include <string.h>
 
 #include "nervesim/common.h"
+#include "nervesim/kernels/membrane_layer.h"
 #include "sim.h"
 
 enum { MQ_T, MQ_UX, MQ_UZ, MQ_ETOT, MQ_PE, MQ_AREAL, NMQ };
@@ -36,11 +37,27 @@ struct Mechs {
   double *ur_ext;                /* per fibre: the paper's largest-magnitude radial displacement
                                     of a membrane patch (m, signed), [2 f] loading, [2 f + 1] after */
   long solves, sweeps;
+  /* The membrane layer (membrane.layer_strain, docs/model.md d1): per patch, all named layer_*
+     (a patch's inputs for any grouping of patches). SoA: component q of patch i at [q np + i],
+     in the layer frame n, s = z x n, z. */
+  int layer;
+  double layer_t0;               /* its thickness (m) */
+  MechMatK layer_mat;            /* the fibre's J2 law */
+  double *layer_dt;              /* piezo thickness change (m), from the coupling */
+  double *layer_ep6, *layer_pe;  /* history: plastic strain tensor (6 np), equivalent */
+  double *layer_eps;             /* total strain after the last solve (6 np) */
+  long layer_nofit;              /* returns that did not converge (kept elastic) */
   CkptMem undo;                  /* the solid before the present mechs_advance (mech_state_io) */
 };
 
+static void refresh_patches(Mechs *m);
+
 void mechs_set_eigenstrain(Mechs *m, const double *eig, ptrdiff_t cs) {
   mech_set_eigenstrain(m->st, eig, cs);
+}
+
+void mechs_set_layer_thinning(Mechs *m, const double *dt_m) {
+  if (m->layer) memcpy(m->layer_dt, dt_m, (size_t)m->np * sizeof(double));
 }
 
 /* The solid (mech_state_io) plus the driver's patch samples, flags, probe buffers and
@@ -57,6 +74,10 @@ int mechs_state_io(Mechs *m, CkptIO *io) {
       CKPT_ARR("max_pe", m->max_pe, nf), CKPT_ARR("max_etot", m->max_etot, nf),
       CKPT_ARR("prof", m->prof, (size_t)MP_N * nf * (size_t)m->g->grid.nz * (size_t)m->cap),
       CKPT_VAL("solves", &m->solves), CKPT_VAL("sweeps", &m->sweeps),
+      CKPT_ARR("layer_dt", m->layer_dt, m->layer ? np : 0),
+      CKPT_ARR("layer_ep6", m->layer_ep6, m->layer ? 6 * np : 0),
+      CKPT_ARR("layer_pe", m->layer_pe, m->layer ? np : 0),
+      CKPT_ARR("layer_eps", m->layer_eps, m->layer ? 6 * np : 0),
   };
   int rc = ckpt_table(io, "/state/mechs", t, sizeof t / sizeof *t);
   return rc ? rc : mech_state_io(m->st, io, "/state/mech");
@@ -203,6 +224,12 @@ int mechs_create(Mechs **out, const Scene *s, const Geometry *g, NsError *err) {
   if (!rc) rc = mechs_params(&p, s, g, err);
   if (rc) return rc;
   m->dynamic = p.mode == MECH_DYNAMIC;
+  m->layer = s->membrane.layer_strain;
+  m->layer_t0 = g->bundle.membrane_thickness;
+  if (mech_matk_from_material(&m->layer_mat, &p.mat[NS_REGION_ICM])) {
+    ns_err(err, "[material] the membrane layer's law is not a valid material");
+    return NS_ERR_INPUT;
+  }
   m->load = p.load;
   NsError e = {{0}};
   if ((rc = mech_create(&m->st, &g->grid, &p, g->region, &e)) ||
@@ -214,6 +241,11 @@ int mechs_create(Mechs **out, const Scene *s, const Geometry *g, NsError *err) {
   m->pcell = malloc((size_t)(np > 0 ? np : 1) * sizeof *m->pcell);
   m->pnormal = ns_alloc_double(3 * np), m->eps_log = ns_alloc_double(3 * np);
   m->areal = ns_alloc_double(np), m->ep = ns_alloc_double(np), m->axial = ns_alloc_double(np);
+  if (m->layer) {
+    m->layer_dt = ns_alloc_double(np), m->layer_pe = ns_alloc_double(np);
+    m->layer_ep6 = ns_alloc_double(6 * np), m->layer_eps = ns_alloc_double(6 * np);
+    if (!m->layer_dt || !m->layer_pe || !m->layer_ep6 || !m->layer_eps) return NS_ERR_MEMORY;
+  }
   int nf = g->bundle.nfibre;
   m->nprobe = s->output.probe_fibres.n ? s->output.probe_fibres.n : nf;
   m->cap = (int)(s->scene.t_end_ms / s->output.probe_interval_ms) + 3;
@@ -253,6 +285,7 @@ void mechs_destroy(Mechs *m) {
   free(m->probe_fibre), free(m->probe_patch), free(m->samples);
   free(m->max_pe), free(m->max_etot);
   ns_free(m->prof), ns_free(m->wsl);
+  ns_free(m->layer_dt), ns_free(m->layer_pe), ns_free(m->layer_ep6), ns_free(m->layer_eps);
   ckpt_mem_free(&m->undo);
   free(m);
 }
@@ -326,12 +359,47 @@ int mechs_advance(Mechs *m, double t_ms, NsTimers *tm, NsError *err) {
     m->sweeps += info.iterations;
   }
   if (rc) mechs_fault(m, t_ms, err);
+  else if (!info.asleep && m->layer) refresh_patches(m); /* the layer's one return per solve */
   return rc;
+}
+
+/* The layer's return at every patch after a solve (kernels/membrane_layer.c): in-plane strain
+ * of the cut cell's log strain, the traction of its stress, both in the layer frame; then the
+ * membrane's strains (axial, principal, plastic) are the layer's. Its history is committed
+ * here, once per completed solve (a solve of several load increments is one step of the
+ * layer: exact for proportional paths, the radial return's property). */
+static void layer_update(Mechs *m) {
+  const ptrdiff_t np = m->np;
+  for (ptrdiff_t i = 0; i < np; i++) {
+    double L[6], S[6];
+    mech_cell_log_strain(m->st, m->pcell[i], L);
+    mech_cell_stress(m->st, m->pcell[i], S);
+    const double nx = m->pnormal[3 * i], ny = m->pnormal[3 * i + 1];
+    LayerInput in;
+    membrane_layer_input(nx, ny, L, S, m->layer_dt[i], m->layer_t0, &in);
+    double ep6[6], pe = m->layer_pe[i];
+    for (int q = 0; q < 6; q++) ep6[q] = m->layer_ep6[q * np + i];
+    LayerResult r;
+    if (membrane_layer_update(&m->layer_mat, &in, ep6, &pe, &r) < 0) m->layer_nofit++;
+    for (int q = 0; q < 6; q++) m->layer_ep6[q * np + i] = ep6[q], m->layer_eps[q * np + i] = r.eps[q];
+    m->layer_pe[i] = pe;
+    double w[3], V[9];
+    mech_sym3_eig(r.eps, w, V);
+    for (int a = 0; a < 2; a++) /* descending, as eps_log */
+      for (int q = 0; q < 2 - a; q++)
+        if (w[q] < w[q + 1]) {
+          const double t = w[q];
+          w[q] = w[q + 1], w[q + 1] = t;
+        }
+    for (int a = 0; a < 3; a++) m->eps_log[3 * i + a] = w[a];
+    m->axial[i] = r.eps[2], m->ep[i] = pe;
+  }
 }
 
 static void refresh_patches(Mechs *m) {
   if (m->fresh || m->np == 0) return;
   mech_sample_patches(m->st, m->np, m->pcell, m->pnormal, m->eps_log, m->areal, m->axial, m->ep);
+  if (m->layer) layer_update(m);
   m->fresh = 1;
 }
 

@@ -27,6 +27,9 @@ void mechs_summary(const Mechs *m, NsSummary *sum);
 /* The eigenstrain the next solve sees (6 components xx yy zz yz xz xy, component q of cell c
  * at eig[q cs + c], cs >= grid ncell): copied in; a solve follows when it changed. */
 void mechs_set_eigenstrain(Mechs *m, const double *eig, ptrdiff_t cs);
+/* The membrane layer's piezo thickness change per patch (m), for its own strain (with
+ * membrane.layer_strain): copied in; the next solve's layer return uses it. */
+void mechs_set_layer_thinning(Mechs *m, const double *dt_m);
 /* Write or read the evolving state (checkpoint tables under /state/mechs and /state/mech). */
 int mechs_state_io(Mechs *m, CkptIO *io);
 /* Per-patch membrane strains for the coupling: the law's measure (membrane.strain_measure:

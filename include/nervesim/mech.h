@@ -294,6 +294,10 @@ int mech_sample_patches(const MechState *st, ptrdiff_t npatch, const ptrdiff_t *
 void mech_cell_outputs(const MechState *st, double *ep, double *von_mises);
 /* Deformation gradient of one cell (row-major 3x3) for the current displacement. */
 void mech_cell_F(const MechState *st, ptrdiff_t c, double F[9]);
+/* One cell's spatial log strain 1/2 ln(F F^T) (6, xx yy zz yz xz xy; its zz is bit for bit
+ * the axial output of mech_sample_patches) and its committed stress (Pa, 6). */
+void mech_cell_log_strain(const MechState *st, ptrdiff_t c, double L[6]);
+void mech_cell_stress(const MechState *st, ptrdiff_t c, double s[6]);
 /* Fault reports (src/mech/faults.c; one pass over the mesh, run only after a failure): the cell
  * of smallest J = det F at u (the force kernel's one-point F; a NaN J counts as smallest), and
  * the node of the largest free residual component. */

@@ -100,6 +100,7 @@ typedef struct {
     int strain_measure;        /* NsStrainMeasure */
     double eps_max, strain_exponent;
     int k_shift;
+    int layer_strain;          /* the membrane layer's own strain (docs/model.md d1) */
     double prescribed_strain, prescribed_plastic_strain;
     double vdc_alpha_per_V2;
     double theta_ka_mV, theta_Va_mV;

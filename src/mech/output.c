@@ -52,6 +52,24 @@ int mech_sample_patches(const MechState *st, ptrdiff_t np, const ptrdiff_t *cell
   return NS_OK;
 }
 
+void mech_cell_log_strain(const MechState *st, ptrdiff_t c, double L[6]) {
+  double F[9], w[3], V[9];
+  mech_cell_F(st, c, F);
+  double b[6] = {F[0] * F[0] + F[1] * F[1] + F[2] * F[2], F[3] * F[3] + F[4] * F[4] + F[5] * F[5],
+                 F[6] * F[6] + F[7] * F[7] + F[8] * F[8], F[3] * F[6] + F[4] * F[7] + F[5] * F[8],
+                 F[0] * F[6] + F[1] * F[7] + F[2] * F[8], F[0] * F[3] + F[1] * F[4] + F[2] * F[5]};
+  mech_sym3_eig(b, w, V);
+  for (int a = 0; a < 3; a++) w[a] = 0.5 * log(w[a]);
+  static const int I[6] = {0, 1, 2, 1, 0, 0}, J[6] = {0, 1, 2, 2, 2, 1};
+  for (int q = 0; q < 6; q++)
+    L[q] = w[0] * V[3 * I[q]] * V[3 * J[q]] + w[1] * V[3 * I[q] + 1] * V[3 * J[q] + 1] +
+           w[2] * V[3 * I[q] + 2] * V[3 * J[q] + 2];
+}
+
+void mech_cell_stress(const MechState *st, ptrdiff_t c, double s[6]) {
+  for (int q = 0; q < 6; q++) s[q] = st->fld.sig_n[q * st->cs + c];
+}
+
 void mech_cell_outputs(const MechState *st, double *ep, double *vm) {
   for (ptrdiff_t c = 0; c < st->ncell; c++) {
     if (ep) ep[c] = st->fld.ep_n[c];

@@ -25,3 +25,9 @@ double couple_piezo_eigenstrain(ptrdiff_t np, const int32_t *restrict cell,
 
 /* Largest |V_p - Vref_p| over the patches (mV): the piezo re-solve trigger. */
 double couple_max_change(ptrdiff_t np, const double *restrict V_mV, const double *restrict Vref_mV);
+
+/* The same thickness change per patch, w_p dt_p in metres: what the membrane layer's own strain
+ * takes as its piezo part (docs/model.md d1, "the membrane layer's strain"). */
+void couple_piezo_thinning(ptrdiff_t np, const double *restrict weight,
+                           const double *restrict V_mV, const double *restrict Vrest_mV,
+                           double kappa_nm_per_mV, double *restrict dt_m);

@@ -22,6 +22,11 @@ typedef struct {
   int iter;         /* Newton iterations (-1: no convergence) */
 } LayerResult;
 
+/* The layer's input at a patch of unit normal (nx, ny, 0): the in-plane part of the cut cell's
+ * log strain L and the traction of its stress S (6 each, module order, global frame) in the
+ * layer frame, and the piezo eigenstrain ln(1 + dt/t0) of the thickness change dt. */
+void membrane_layer_input(double nx, double ny, const double L[6], const double S[6], double dt,
+                          double t0, LayerInput *in);
 /* One return of the layer (plane-traction J2, Newton on the three out-of-plane strains with the
  * consistent tangent). ep6 (plastic strain tensor) and pe (equivalent plastic strain) are the
  * committed history, updated in place. Returns r->iter. */
