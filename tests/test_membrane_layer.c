@@ -6,7 +6,8 @@
  * - an incremental load-unload path: the residual plastic strain;
  * - the piezo eigenstrain alone: stress free, it enters eps_nn only, no yield;
  * - a through-thickness shear traction (elastic): eps_ns = tau / 2 mu;
- * - the paper's two-point table read as (stress, plastic strain), past its flat end.
+ * - the paper's two-point table read as (stress, plastic strain), past its flat end;
+ * - the layer-frame input (membrane_layer_input) of tensors rotated to a 30 degree normal.
  * Tolerances: the Newton solve is to 1e-13 of the modulus; the closed forms are exact for the
  * discrete update, so 1e-9 relative leaves round-off room only. */
 #include <math.h>
@@ -172,11 +173,40 @@ static void test_paper_table(void **st) {
   }
 }
 
+/* membrane_layer_input: layer-frame tensors rotated to the global frame and back, at a
+ * normal 30 degrees off x */
+static void test_input_frame(void **st) {
+  (void)st;
+  const double th = 0.5235987755982988, nx = cos(th), ny = sin(th);
+  /* layer-frame tensors (n s z) */
+  const double Ll[3][3] = {{0.1, 0.02, 0.03}, {0.02, -0.04, 0.05}, {0.03, 0.05, 0.2}};
+  const double Sl[3][3] = {{1e6, 2e6, 3e6}, {2e6, 4e6, 5e6}, {3e6, 5e6, 6e6}};
+  const double Q[3][3] = {{nx, -ny, 0}, {ny, nx, 0}, {0, 0, 1}}; /* columns n, s, z */
+  double Lg[3][3] = {{0}}, Sg[3][3] = {{0}};
+  for (int i = 0; i < 3; i++)
+    for (int j = 0; j < 3; j++)
+      for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 3; b++)
+          Lg[i][j] += Q[i][a] * Ll[a][b] * Q[j][b], Sg[i][j] += Q[i][a] * Sl[a][b] * Q[j][b];
+  const double L6[6] = {Lg[0][0], Lg[1][1], Lg[2][2], Lg[1][2], Lg[0][2], Lg[0][1]};
+  const double S6[6] = {Sg[0][0], Sg[1][1], Sg[2][2], Sg[1][2], Sg[0][2], Sg[0][1]};
+  LayerInput in;
+  membrane_layer_input(nx, ny, L6, S6, -1e-9, 3e-9, &in);
+  CLOSE(in.e_in[0], Ll[1][1], 1e-15);
+  CLOSE(in.e_in[1], Ll[2][2], 1e-15);
+  CLOSE(in.e_in[2], Ll[1][2], 1e-15);
+  CLOSE(in.t_out[0], Sl[0][0], 1e-8);
+  CLOSE(in.t_out[1], Sl[0][1], 1e-8);
+  CLOSE(in.t_out[2], Sl[0][2], 1e-8);
+  CLOSE(in.e_pz, log(2.0 / 3.0), 1e-15);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_uniaxial),   cmocka_unit_test(test_equibiaxial),
       cmocka_unit_test(test_load_unload), cmocka_unit_test(test_piezo),
       cmocka_unit_test(test_shear_traction), cmocka_unit_test(test_paper_table),
+      cmocka_unit_test(test_input_frame),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
