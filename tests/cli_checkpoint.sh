@@ -3,7 +3,7 @@
 # mechanics, snapshots on) stopped part-way and resumed, twice in a row, gives the same output
 # file as the uninterrupted run (h5diff: every dataset and attribute; the XDMF byte for byte);
 # the same after a real SIGINT and after a SIGKILL (from the last periodic checkpoint);
-# electrical-only and mechanics-only variants; bad checkpoints are refused with a message
+# electrical-only, mechanics-only and membrane-layer-past-yield variants; bad checkpoints are refused with a message
 # naming the file and what is wrong and write nothing; a checkpoint blocks a fresh run unless
 # --force; a numerical fault keeps the last good checkpoint; an interrupted sweep resumes.
 set -u
@@ -79,13 +79,20 @@ E=("$ROOT/scenes/bundle_electrical.ini" --set scene.t_end_ms=3 --set stimulus.st
 M=("$ROOT/scenes/mech/bundle_stretch.ini" --set scene.t_end_ms=4 --set load.on_ms=1 --set load.off_ms=3
    --set load.stretch_percent=2 --set output.probe_interval_ms=0.5 --set grid.cells_per_diameter=6
    --set grid.hz_um=1 --set bundle.length_um=10 --set output.snapshot_interval_ms=1 --quiet)
-for v in e m; do
-  if [ $v = e ]; then args=("${E[@]}"); stop=170; else args=("${M[@]}"); stop=4; fi
+# l: the membrane layer's own plastic history (membrane.layer_strain): a 30 % stretch yields
+# it, the stop falls during the held load and the release after it unloads the resumed layer
+Y=("$ROOT/scenes/mech/bundle_stretch.ini" --set scene.t_end_ms=4 --set load.on_ms=1 --set load.off_ms=3
+   --set load.stretch_percent=30 --set output.probe_interval_ms=0.5 --set grid.cells_per_diameter=6
+   --set grid.hz_um=1 --set bundle.length_um=10 --set output.snapshot_interval_ms=1 --quiet)
+mkdir -p "$T/l"
+for v in e m l; do
+  case $v in e) args=("${E[@]}"); stop=170 ;; m) args=("${M[@]}"); stop=4 ;; l) args=("${Y[@]}"); stop=3 ;; esac
   "$NS" run "${args[@]}" -o "$T/$v/a.h5" && NERVESIM_STOP_AFTER_STEPS=$stop "$NS" run "${args[@]}" -o "$T/$v/r.h5" 2>/dev/null
   rc=$?
   if [ $rc -eq 130 ] && "$NS" run "${args[@]}" --resume "$T/$v/r.ckpt.h5" -o "$T/$v/r.h5" 2>"$T/$v/err"; then
     sed -i 's/r\.h5:/a.h5:/' "$T/$v/r.xdmf"
-    same "$T/$v/a.h5" "$T/$v/r.h5" "resume_bit_identical_$([ $v = e ] && echo electrical || echo mechanics)"
+    case $v in e) name=electrical ;; m) name=mechanics ;; l) name=layer_yield ;; esac
+    same "$T/$v/a.h5" "$T/$v/r.h5" "resume_bit_identical_$name"
   else bad "resume_$v" "rc=$rc $(cat "$T/$v/err" 2>/dev/null)"; fi
 done
 
