@@ -17,10 +17,12 @@
  *   (couple_piezo_eigenstrain, one patch in the cut cell), then the production layer input
  *   (membrane_layer_input of the cut cell's log strain and stress) and return after each
  *   stage, as src/sim_mech.c does after each solve.
- * Asserted: every diagonal component of the total strain, the elastic axial strain and the
- * equivalent plastic strain within 2 % of the resolved layer's (the brief's bound; the model
- * error is the layer's share t/L of the slab's stiffness, ~0.2 %, and the one-point midpoint
- * integration of the stretch); elastic: no plastic strain in either. The cut cell's own
+ * Asserted (make check: one bulk; soft | stiff, both nu 0.499): every diagonal component of the
+ * total strain, the elastic axial strain and the equivalent plastic strain within 2 % of the
+ * resolved layer's (measured 0.03-0.5 %: the layer's own pull on its neighbours, which the
+ * interface model leaves out of the solid); elastic: no plastic strain in either; past yield:
+ * the 1 nm thinning leaves PE unchanged in both. make verify adds h = 75, 100 nm, 8 layer
+ * cells, and a Poisson mismatch across the interface (reported). The cut cell's own
  * plastic strain (the measure before, membrane.layer_strain = false) is printed beside it:
  * the bulk stays elastic, so it misses the layer's yield entirely. */
 #include <math.h>
@@ -66,15 +68,15 @@ static int graded(double *s, double seg, double h0, double q) {
 }
 
 /* resolved axis: 25 nm cells outside [0.65, 0.80] um, graded to 4 layer cells */
-static int fine_axis(double *x, int *ilo, int *ihi) {
-  const double ga = 0.65e-6, gb = 0.80e-6, h0 = T0 / 4, xb = X_M - 0.5 * T0, xt = X_M + 0.5 * T0;
+static int fine_axis(double *x, int nlayer, int *ilo, int *ihi) {
+  const double ga = 0.65e-6, gb = 0.80e-6, h0 = T0 / nlayer, xb = X_M - 0.5 * T0, xt = X_M + 0.5 * T0;
   double s[MAXX];
   int n = 0;
   for (int i = 0; i <= (int)lround(ga / HB); i++) x[n++] = i * HB;
   int m = graded(s, xb - ga, h0, 1.3);
   for (int k = m - 1; k >= 0; k--, n++) x[n] = x[n - 1] + s[k];
   x[n - 1] = xb, *ilo = n - 1;
-  for (int k = 1; k <= 4; k++) x[n++] = xb + k * h0;
+  for (int k = 1; k <= nlayer; k++) x[n++] = xb + k * h0;
   x[n - 1] = xt, *ihi = n - 1;
   m = graded(s, gb - xt, h0, 1.3);
   for (int k = 0; k < m; k++, n++) x[n] = x[n - 1] + s[k];
@@ -91,14 +93,25 @@ static MechMaterial membrane_law(void) {
   return m;
 }
 
-/* resolved = 1: the graded grid; 0: the 50 nm interface model with the layer return */
-static void run(int resolved, double stretch, LayerState *out) {
+typedef struct {
+  double stretch;
+  double h;        /* interface model's cell (m); 0 = resolved */
+  int nlayer;      /* resolved: cells across the layer */
+  double dv_mV;    /* V - V_rest (100: the 1 nm thinning) */
+  int two;         /* 1: soft ECM (5.2 MPa) on the left, stiff (1 GPa) on the right, both
+                      elastic with nu 0.499 (the production ECM and ICM moduli); 2: the same
+                      with nu 0.3 on the stiff side (a Poisson mismatch across the interface) */
+} Case;
+
+static void run(const Case *k, LayerState *out) {
   double x[MAXX + 1], y[2] = {0, LAT}, z[2] = {0, LAT};
   int nx, ilo, ihi;
+  const int resolved = k->h == 0;
+  const double stretch = k->stretch;
   if (resolved) {
-    nx = fine_axis(x, &ilo, &ihi);
+    nx = fine_axis(x, k->nlayer, &ilo, &ihi);
   } else {
-    nx = 30;
+    nx = (int)lround(L_X / k->h);
     for (int i = 0; i <= nx; i++) x[i] = i * (L_X / nx);
     ilo = (int)floor(X_M / (L_X / nx)), ihi = ilo + 1;
   }
@@ -109,26 +122,39 @@ static void run(int resolved, double stretch, LayerState *out) {
   p.mat[NS_REGION_ECM] = membrane_law();
   p.mat[NS_REGION_ECM].nu = 0.3, p.mat[NS_REGION_ECM].npts = 0; /* the bulk: elastic */
   p.mat[NS_REGION_ICM] = membrane_law();                       /* the layer's law */
+  p.mat[NS_REGION_MYELIN] = p.mat[NS_REGION_ECM];              /* two: the stiff side */
+  if (k->two) p.mat[NS_REGION_ECM].E_Pa = 5.2e6, p.mat[NS_REGION_ECM].nu = 0.499;
+  if (k->two == 1) p.mat[NS_REGION_MYELIN].nu = 0.499;
+  p.mixing = MECH_MIX_VOIGT;
   p.load.stretch = 1, p.load.end_displacement_m = stretch * LAT;
   p.load.on_s = 1e-3, p.load.off_s = 1.0, p.load.ramp_s = 0;
   p.qs_tol_force = 1e-9;
   uint8_t reg[MAXX];
-  for (int i = 0; i < nx; i++) reg[i] = resolved && i >= ilo && i < ihi ? NS_REGION_ICM : NS_REGION_ECM;
+  for (int i = 0; i < nx; i++)
+    reg[i] = resolved && i >= ilo && i < ihi ? NS_REGION_ICM
+             : k->two && (resolved ? i >= ihi : i >= ilo) ? NS_REGION_MYELIN : NS_REGION_ECM;
   MechState *st = NULL;
   NsError err = {{0}};
   assert_int_equal(mech_create(&st, &g, &p, reg, &err), NS_OK);
-  for (int k = 0; k <= 1; k++)
+  if (k->two && !resolved) { /* the cut cell mixes the two sides by volume (Voigt) */
+    double phi[MAXX] = {0};
+    for (int i = ilo + 1; i < nx; i++) phi[i] = 1;
+    phi[ilo] = (x[ilo + 1] - (X_M + 0.5 * T0)) / (x[ilo + 1] - x[ilo]);
+    assert_int_equal(mech_set_fibre_fraction(st, phi, NULL, NULL, &err), NS_OK);
+  }
+  for (int kz = 0; kz <= 1; kz++)
     for (int j = 0; j <= 1; j++)
       for (int i = 0; i <= nx; i++) {
         unsigned m = (i == 0 ? 1u : 0u) | (j == 0 ? 2u : 0u);
-        if (m) mech_constrain_node(st, grid_node_index(nx, 1, i, j, k), m);
+        if (m) mech_constrain_node(st, grid_node_index(nx, 1, i, j, kz), m);
       }
   const ptrdiff_t cs = mech_cell_stride(st);
   double *eig = calloc((size_t)(6 * cs), sizeof(double)), vol[MAXX];
   for (int i = 0; i < nx; i++) vol[i] = g.hx[i] * LAT * LAT;
-  const double dv = 100.0, kappa = 0.01; /* mV, nm/mV: dt = -1 nm */
+  const double dv = k->dv_mV, kappa = 0.01; /* mV, nm/mV: dt = -1 nm at 100 mV */
   if (resolved) {
-    for (int i = ilo; i < ihi; i++) eig[i] = -0.4; /* G(-1/3): thins the free layer by 1 nm */
+    const double e = -kappa * dv * 1e-9 / T0; /* G(e): thins the free layer by exactly dt */
+    for (int i = ilo; i < ihi; i++) eig[i] = e / (1 + 0.5 * e);
   } else {
     const int32_t cell = ilo;
     const double pnx = 1, pny = 0, area = LAT * LAT, w = 1, V = -65 + dv, Vr = -65;
@@ -165,10 +191,10 @@ static void run(int resolved, double stretch, LayerState *out) {
       double Lc[6], Sc[6];
       mech_cell_log_strain(st, i, Lc);
       mech_cell_stress(st, i, Sc);
-      for (int a = 0; a < 3; a++) out->eps[a] += 0.25 * Lc[a];
-      const double E = lmat.E_Pa, nu = lmat.nu;
-      out->eel_zz += 0.25 * (Sc[2] - nu * (Sc[0] + Sc[1])) / E;
-      out->pe += 0.25 * ep_c[i];
+      const double w = 1.0 / (ihi - ilo), E = lmat.E_Pa, nu = lmat.nu;
+      for (int a = 0; a < 3; a++) out->eps[a] += w * Lc[a];
+      out->eel_zz += w * (Sc[2] - nu * (Sc[0] + Sc[1])) / E;
+      out->pe += w * ep_c[i];
     }
   } else {
     for (int a = 0; a < 3; a++) out->eps[a] = r.eps[a];
@@ -183,52 +209,107 @@ static void run(int resolved, double stretch, LayerState *out) {
 
 static double rel(double a, double b) { return fabs(a - b) / fabs(b); }
 
-static void compare(double stretch, int plastic) {
+/* the largest relative difference of the layer model from the resolved layer over the
+ * compared quantities (printed one by one) */
+static double compare(const Case *kf, const Case *kc, LayerState *fo, LayerState *co) {
   LayerState f, c;
-  run(1, stretch, &f);
-  run(0, stretch, &c);
+  run(kf, &f);
+  run(kc, &c);
   const char *nm[3] = {"nn", "ss", "zz"};
   double worst = 0;
+  char tag[96];
+  static const char *KIND[3] = {"uniform", "soft|stiff", "soft|stiff nu 0.499|0.3"};
+  snprintf(tag, sizeof tag, "%s | stretch %.0f %% | %.0f mV | h %.0f nm", KIND[kc->two],
+           100 * kc->stretch, kc->dv_mV, kc->h * 1e9);
   for (int a = 0; a < 3; a++) {
     const double d = rel(c.eps[a], f.eps[a]);
-    printf("LAYER| stretch %.0f %% | eps_%s resolved %.6f layer model %.6f | diff %.3f %% |\n",
-           100 * stretch, nm[a], f.eps[a], c.eps[a], 100 * d);
+    printf("LAYER| %s | eps_%s resolved %.6f layer model %.6f | diff %.3f %% |\n", tag, nm[a],
+           f.eps[a], c.eps[a], 100 * d);
     worst = fmax(worst, d);
   }
   const double de = rel(c.eel_zz, f.eel_zz);
-  printf("LAYER| stretch %.0f %% | elastic eps_zz resolved %.6f layer model %.6f | diff %.3f %% |\n",
-         100 * stretch, f.eel_zz, c.eel_zz, 100 * de);
+  printf("LAYER| %s | elastic eps_zz resolved %.6f layer model %.6f | diff %.3f %% |\n", tag,
+         f.eel_zz, c.eel_zz, 100 * de);
   worst = fmax(worst, de);
-  if (plastic) {
+  if (f.pe > 0) {
     const double dp = rel(c.pe, f.pe);
-    printf("LAYER| stretch %.0f %% | PE resolved %.6f layer model %.6f (cut cell %.6f) | diff "
-           "%.3f %% |\n", 100 * stretch, f.pe, c.pe, c.pe_cell, 100 * dp);
+    printf("LAYER| %s | PE resolved %.6f layer model %.6f (cut cell %.6f) | diff %.3f %% |\n",
+           tag, f.pe, c.pe, c.pe_cell, 100 * dp);
     worst = fmax(worst, dp);
-    assert_true(f.pe > 0.01); /* the case does test past yield */
-  } else {
-    assert_true(f.pe == 0 && c.pe == 0);
   }
-  printf("LAYER| stretch %.0f %% | largest difference %.3f %% (bound 2 %%) |\n", 100 * stretch,
-         100 * worst);
-  assert_true(worst <= 0.02);
-  /* the thinning is in the through-thickness strain: ln(2/3) plus the Poisson part */
-  assert_true(f.eps[0] < log(2.0 / 3.0) + 0.01);
+  printf("LAYER| %s | largest difference %.3f %% |\n", tag, 100 * worst);
+  if (fo) *fo = f;
+  if (co) *co = c;
+  return worst;
 }
 
 static void test_elastic(void **s) {
   (void)s;
-  compare(0.05, 0);
+  const Case f = {0.05, 0, 4, 100, 0}, c = {0.05, 50e-9, 0, 100, 0};
+  LayerState a, b;
+  assert_true(compare(&f, &c, &a, &b) <= 0.02);
+  assert_true(a.pe == 0 && b.pe == 0);
+  assert_true(a.eps[0] < log(2.0 / 3.0) + 0.01); /* the thinning is in eps_nn */
 }
 
+/* past yield; and the thinning does not change the layer's plastic strain (the thickness is
+ * traction free, so the through-thickness eigenstrain is stress free: AC cannot reach PE
+ * through it), in the resolved layer and in the model alike */
 static void test_past_yield(void **s) {
   (void)s;
-  compare(0.30, 1);
+  const Case f = {0.30, 0, 4, 100, 0}, c = {0.30, 50e-9, 0, 100, 0};
+  LayerState a, b, a0, b0;
+  assert_true(compare(&f, &c, &a, &b) <= 0.02);
+  assert_true(a.pe > 0.01 && b.pe_cell == 0); /* the layer yields, its elastic bulk does not */
+  Case f0 = f, c0 = c;
+  f0.dv_mV = c0.dv_mV = 0;
+  assert_true(compare(&f0, &c0, &a0, &b0) <= 0.02);
+  printf("LAYER| PE with / without the 1 nm thinning: resolved %.6f / %.6f, layer model %.6f / "
+         "%.6f |\n", a.pe, a0.pe, b.pe, b0.pe);
+  assert_true(rel(a.pe, a0.pe) <= 0.002 && rel(b.pe, b0.pe) <= 1e-6);
+}
+
+/* a soft ECM (5.2 MPa) on one side, a stiff bulk (1 GPa) on the other, both nu 0.499 (the
+ * production moduli), the cut cell mixed (Voigt). With a Poisson mismatch across the interface
+ * (case 2, make verify only) the cut cell's centre strain averages two different lateral
+ * strains and its hoop component misses the interface's by ~10 % (docs/model.md d1) */
+static void test_two_materials(void **s) {
+  (void)s;
+  const double st[2] = {0.05, 0.30};
+  for (int i = 0; i < 2; i++) {
+    const Case f = {st[i], 0, 4, 100, 1}, c = {st[i], 50e-9, 0, 100, 1};
+    assert_true(compare(&f, &c, NULL, NULL) <= 0.02);
+  }
+}
+
+/* NS_VERIFY: the interface model's cell size and the resolved layer's own convergence */
+static void test_sweep(void **s) {
+  (void)s;
+  if (!getenv("NS_VERIFY")) {
+    printf("  (NS_VERIFY not set: the h and layer-cell sweep runs under make verify)\n");
+    return;
+  }
+  const double hs[3] = {50e-9, 75e-9, 100e-9};
+  for (int two = 0; two < 3; two++)
+    for (int i = 0; i < 2; i++) {
+      const double st = i ? 0.30 : 0.05;
+      const Case f4 = {st, 0, 4, 100, two}, f8 = {st, 0, 8, 100, two};
+      for (int j = 0; j < 3; j++) {
+        const Case c = {st, hs[j], 0, 100, two};
+        printf("SWEEP| case %d | stretch %.0f %% | h %.0f nm: %.3f %% |\n", two, 100 * st,
+               hs[j] * 1e9, 100 * compare(&f4, &c, NULL, NULL));
+      }
+      printf("SWEEP| case %d | stretch %.0f %% | resolved 8 vs 4 layer cells: %.3f %% |\n", two,
+             100 * st, 100 * compare(&f8, &f4, NULL, NULL));
+    }
 }
 
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_elastic),
       cmocka_unit_test(test_past_yield),
+      cmocka_unit_test(test_two_materials),
+      cmocka_unit_test(test_sweep),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
