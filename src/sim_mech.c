@@ -46,7 +46,7 @@ struct Mechs {
   double *layer_dt;              /* piezo thickness change (m), from the coupling */
   double *layer_ep6, *layer_pe;  /* history: plastic strain tensor (6 np), equivalent */
   double *layer_eps;             /* total strain after the last solve (6 np) */
-  long layer_nofit;              /* returns that did not converge (kept elastic) */
+  long layer_nofit;              /* returns whose Newton solve did not converge */
   CkptMem undo;                  /* the solid before the present mechs_advance (mech_state_io) */
 };
 
@@ -78,6 +78,7 @@ int mechs_state_io(Mechs *m, CkptIO *io) {
       CKPT_ARR("layer_ep6", m->layer_ep6, m->layer ? 6 * np : 0),
       CKPT_ARR("layer_pe", m->layer_pe, m->layer ? np : 0),
       CKPT_ARR("layer_eps", m->layer_eps, m->layer ? 6 * np : 0),
+      CKPT_VAL("layer_nofit", m->layer ? &m->layer_nofit : NULL), /* NULL: absent when off */
   };
   int rc = ckpt_table(io, "/state/mechs", t, sizeof t / sizeof *t);
   return rc ? rc : mech_state_io(m->st, io, "/state/mech");
@@ -511,6 +512,9 @@ int mechs_write(const Mechs *m, hid_t out, NsError *err) {
   }
   if (!rc) rc = io_attr_i64(out, "/mechanics", "relaxation_sweeps", m->sweeps, err);
   if (!rc) rc = io_attr_i64(out, "/mechanics", "increments", m->solves, err);
+  /* the membrane layer's returns whose Newton solve did not converge (kept as computed) */
+  if (!rc && m->layer)
+    rc = io_attr_i64(out, "/mechanics", "layer_unconverged_returns", m->layer_nofit, err);
   return rc;
 }
 
