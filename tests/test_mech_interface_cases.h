@@ -70,15 +70,7 @@ static double pm_dF(double G) { return G / (1.0 - 0.5 * G); }
 /* Geometric sizes from h0 (next to the layer) growing by q up to PM_HB, scaled to fill seg
  * exactly. Returns the count; s[0] is the one next to the layer. */
 static int pm_graded(double *s, double seg, double h0, double q) {
-  int m = 0;
-  double sum = 0, h = h0;
-  while (sum < seg && m < PM_MAXX) {
-    s[m++] = fmin(h, PM_HB);
-    sum += s[m - 1];
-    h *= q;
-  }
-  for (int k = 0; k < m; k++) s[k] *= seg / sum;
-  return m;
+  return tm_graded_sizes(s, PM_MAXX, seg, h0, q, PM_HB);
 }
 
 static int pm_find_x(const double *x, int nx, double v) {

@@ -20,6 +20,21 @@ static inline void tm_params_uniform(MechParams *p) {
   for (int r = 0; r < NS_NREGION; r++) p->mat[r] = p->mat[NS_REGION_ICM];
 }
 
+/* Cell sizes from h0 growing by q, capped at hmax (at most max of them), scaled to fill seg
+ * exactly: the grading away from a resolved layer. Returns the count; s[0] is next to it. */
+static inline int tm_graded_sizes(double *s, int max, double seg, double h0, double q,
+                                  double hmax) {
+  int m = 0;
+  double sum = 0, h = h0;
+  while (sum < seg && m < max) {
+    s[m++] = fmin(h, hmax);
+    sum += s[m - 1];
+    h *= q;
+  }
+  for (int k = 0; k < m; k++) s[k] *= seg / sum;
+  return m;
+}
+
 /* Graded axis: n cells over [0, L] with geometric growth ratio q (q = 1 uniform). */
 /* The usual fixture: a grid and the solid on it. */
 typedef struct {

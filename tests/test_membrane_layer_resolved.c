@@ -36,10 +36,9 @@
 
 #include <cmocka.h>
 
-#include "nervesim/grid.h"
 #include "nervesim/kernels/couple.h"
 #include "nervesim/kernels/membrane_layer.h"
-#include "nervesim/mech.h"
+#include "test_mech_util.h" /* grid, mechanics and the graded sizes */
 
 #define L_X 1.5e-6
 #define X_M 0.73e-6
@@ -56,15 +55,7 @@ typedef struct {
 } LayerState;
 
 static int graded(double *s, double seg, double h0, double q) {
-  int m = 0;
-  double sum = 0, h = h0;
-  while (sum < seg && m < MAXX) {
-    s[m++] = fmin(h, HB);
-    sum += s[m - 1];
-    h *= q;
-  }
-  for (int k = 0; k < m; k++) s[k] *= seg / sum;
-  return m;
+  return tm_graded_sizes(s, MAXX, seg, h0, q, HB);
 }
 
 /* resolved axis: 25 nm cells outside [0.65, 0.80] um, graded to 4 layer cells */
