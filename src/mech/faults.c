@@ -91,20 +91,27 @@ int mech_fault_qs_inverted(MechState *st, double t_s, double lam0, double lam, p
 }
 
 int mech_fault_qs_noconv(MechState *st, double t_s, double lam0, double lam, double res,
-                         long sweeps, const char *first) {
+                         double ke_rel, long sweeps, const char *first) {
   ptrdiff_t node;
   int comp;
   mech_max_residual(st, &node, &comp);
-  char where[160];
+  char where[160], why[200];
   node_place(st, node, where, sizeof where);
   const MechParams *p = &st->p;
+  /* the relaxation stops on both tests: say which one failed */
+  if (res > p->qs_tol_force)
+    snprintf(why, sizeof why, "relative residual %.3g > tol_force %g", res, p->qs_tol_force);
+  else
+    snprintf(why, sizeof why, "relative residual %.3g is within tol_force %g but the kinetic "
+             "energy is still %.3g of its peak (> tol_energy %g: the solid still moves)", res,
+             p->qs_tol_force, ke_rel, p->qs_tol_energy);
   ns_err(&st->diag.err,
            "no convergence at t = %.6g ms in the increment of load factor %.4g -> %.4g: "
-           "relative residual %.3g > tol_force %g after %ld relaxation sweeps ([mechanics] "
+           "%s after %ld relaxation sweeps ([mechanics] "
            "max_iter = %d)%s%s; largest residual (%c) at %s; remedy: a larger max_iter, or "
            "smaller increments (max_increment = %g, elastic_strain = %g); a residual that stays "
-           "high means the load is more than the bundle can carry", 1e3 * t_s, lam0, lam, res,
-           p->qs_tol_force, sweeps, p->qs_max_iter, first && *first ? ", before them " : "",
+           "high means the load is more than the bundle can carry", 1e3 * t_s, lam0, lam, why,
+           sweeps, p->qs_max_iter, first && *first ? ", before them " : "",
            first ? first : "", "xyz"[comp], where, p->qs_max_increment, p->qs_elastic_strain);
   return set_fault(st, MECH_FAULT_NOCONV, -1, node);
 }

@@ -203,7 +203,7 @@ double mech_dot_free(const MechState *st, const double *a, const double *b);
 int mech_fault_qs_inverted(MechState *st, double t_s, double lam0, double lam, ptrdiff_t cell,
                            double J, int restarts);
 int mech_fault_qs_noconv(MechState *st, double t_s, double lam0, double lam, double res,
-                         long sweeps, const char *first);
+                         double ke_rel, long sweeps, const char *first);
 int mech_fault_qs_diverged(MechState *st, double t_s, double lam0, double lam, int restarts);
 int mech_fault_dynamic(MechState *st, MechFault f, double t_s, double dt, double lim,
                        ptrdiff_t cell, const char *what);

@@ -40,7 +40,7 @@ static int relax_solve(MechState *st, double lam, double t_s, MechSolveOut *out)
   int retries = 0;
   mech_gershgorin_masses(st);
   if (st->relax.damping_c < 0) st->relax.damping_c = initial_damping(st);
-  double c = st->relax.damping_c, res = INFINITY, r0 = 0.0, kepeak = 0.0, jbad = 1.0;
+  double c = st->relax.damping_c, res = INFINITY, r0 = 0.0, kepeak = 0.0, jbad = 1.0, ke_rel = 0.0;
   ptrdiff_t cbad = -1; /* the inverted cell of the last failed evaluation, if that was it */
   long it;
   MechHexSums hs;
@@ -63,6 +63,7 @@ static int relax_solve(MechState *st, double lam, double t_s, MechSolveOut *out)
     if (it == 1) r0 = sqrt(rs.rr);  /* no load, no reaction (pure eigenstrain): relative drop */
     kepeak = fmax(kepeak, rs.ke);   /* and the KE test relative to the transient's own peak */
     eref = fmax(eref, kepeak);
+    ke_rel = rs.ke / fmax(eref, 1e-300);
     res = sqrt(rs.rr) / fmax(fref, r0);
     if (rc != NS_OK || !isfinite(res)) {
       if (++retries > 3) {
@@ -95,7 +96,8 @@ static int relax_solve(MechState *st, double lam, double t_s, MechSolveOut *out)
   out->evals = it > st->p.qs_max_iter ? st->p.qs_max_iter : it;
   out->residual = res;
   if (it > st->p.qs_max_iter)
-    return mech_fault_qs_noconv(st, t_s, lam0, lam, res, st->p.qs_max_iter, st->qs.first);
+    return mech_fault_qs_noconv(st, t_s, lam0, lam, res, ke_rel,
+                                st->p.qs_max_iter, st->qs.first);
   return NS_OK;
 }
 
