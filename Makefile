@@ -80,7 +80,7 @@ TEST_BIN := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC))
 BENCH_SRC:= $(wildcard perf/bench/bench_*.c)
 BENCH_BIN:= $(patsubst perf/bench/%.c,$(BUILD)/perf/bench/%,$(BENCH_SRC))
 
-.PHONY: install uninstall FORCE ccx-compare paper-checks all check verify bench run deps format clean tidy info depcheck docs fuzz fuzz-cli fuzz-ckpt fuzz-sweep soak workprecision wp-coupling memcheck
+.PHONY: install uninstall FORCE ccx-compare paper-checks all check verify bench run deps format clean tidy info depcheck docs fuzz fuzz-cli fuzz-ckpt fuzz-sweep soak workprecision wp-coupling memcheck calibrate
 .SECONDARY:
 
 all: depcheck $(BIN)
@@ -151,6 +151,11 @@ ccx-compare: depcheck $(BIN)
 paper-checks: depcheck $(BIN)
 	$(BIN) sweep scenes/paper/study.ini -j 2 --threads 1
 	$(PYTHON) tools/paper_checks.py out/paper
+
+# Least-squares fits of the parameters the paper leaves open to its numbers, one per spec in
+# calibration/ (docs/calibration.md); runs cached in $(BUILD)/calib; writes docs/calibration/.
+calibrate: depcheck $(BIN)
+	@for s in calibration/*.ini; do $(PYTHON) tools/calibrate.py $$s --bin $(BIN) --work $(BUILD)/calib || exit 1; done
 
 # valgrind memcheck on a small coupled scene (load, action potential, piezo re-solves). Built
 # without AVX-512 (valgrind 3.19 cannot decode it) into build/vg; part of verify.

@@ -9,6 +9,7 @@ surrogate of each scene, and the parameters to fit with their start and bounds:
     name       = pressure_ecm
     scenes     = small_un_p25_ac0 small_my_p25_ac0
     quantities = ^displacement peak during loading$
+    check_scenes = big_un_p25_ac0     # held out: run at the start and at the fit only
     overrides  = grid.hz_um=1 scene.t_end_ms=30
     [param ecm_E]
     key = material.ecm_E_GPa
@@ -25,8 +26,8 @@ surrogate of each scene, and the parameters to fit with their start and bounds:
 
 Each residual is (nervesim - paper) / (0.25 |paper| + abs_floor): |r| <= 1 is the verdict
 `agrees` of tools/paper_numbers.py. The fit is scipy.optimize.least_squares (trust region
-reflective, bounds, forward differences of step `diff_step` in the scaled parameter: ln x for
-log parameters, ln(gap_to - x) for gap parameters, x otherwise). Every run is cached in --work by the hash of its scene and settings
+reflective, bounds) with a Jacobian of forward differences of absolute step `diff_step` in the
+scaled parameter z: ln x for log parameters, ln(gap_to - x) for gap parameters, x otherwise. Every run is cached in --work by the hash of its scene and settings
 (a rerun resumes), and runs of one evaluation go in parallel (-j).
 
 Writes NAME.md and NAME.csv in --out-dir: the fitted set, each row's residual at the start and
@@ -117,18 +118,19 @@ def read_spec(path):
         if "=" not in o or "." not in o.split("=", 1)[0]:
             die(f"{path}: override '{o}' is not section.key=value")
     return {"name": c["name"].strip(), "scenes": c["scenes"].split(),
+            "check_scenes": c.get("check_scenes", "").split(),
             "quantities": re.compile(c["quantities"].strip()), "overrides": overrides,
             "scenes_dir": c.get("scenes_dir", "scenes/paper"),
             "diff_step": float(c.get("diff_step", "0.1")),
             "max_evals": int(c.get("max_evals", "30")), "params": params}
 
 
-def select_rows(values_path, spec):
+def select_rows(values_path, spec, scenes):
     with open(values_path, newline="") as f:
-        rows = [r for r in csv.DictReader(f) if r["scene"] in spec["scenes"]
+        rows = [r for r in csv.DictReader(f) if r["scene"] in scenes
                 and spec["quantities"].search(r["quantity"]) and r["relation"] in ("=", "~")]
-    if not rows:
-        die(f"no row of {values_path} matches the spec's scenes and quantities")
+    if not rows and scenes:
+        die(f"no row of {values_path} matches the scenes {' '.join(scenes)} and the spec's quantities")
     return rows
 
 
@@ -150,6 +152,8 @@ class Runner:
         if os.path.isfile(csv_path):
             with open(csv_path, newline="") as f:
                 return {r["fibre"].split(".")[0]: r for r in csv.DictReader(f)}
+        if os.path.isfile(csv_path + ".fail"):  # a failed run fails again: not repeated
+            return None
         h5 = csv_path[:-4] + ".h5"
         cmd = [self.bin, "run", ini, "--threads", "1", "--quiet", "-o", h5, "--force"]
         for s in sets:
@@ -158,6 +162,7 @@ class Runner:
         self.runs += 1
         if r.returncode != 0:
             print(f"  run failed ({scene}, {' '.join(sets)}): {r.stderr.strip()[:300]}", file=sys.stderr)
+            write_atomic(csv_path + ".fail", r.stderr)
             return None
         rep = subprocess.run([self.bin, "report", "--csv", h5], capture_output=True, text=True)
         os.remove(h5)
@@ -168,8 +173,9 @@ class Runner:
 
     def values(self, x, rows):
         sets = self.sets(x)
+        scenes = sorted({r["scene"] for r in rows})
         with ThreadPoolExecutor(self.jobs) as ex:
-            res = dict(zip(self.spec["scenes"], ex.map(lambda s: self.one(s, sets), self.spec["scenes"])))
+            res = dict(zip(scenes, ex.map(lambda s: self.one(s, sets), scenes)))
         out = []
         for r in rows:
             run = res.get(r["scene"])
@@ -190,7 +196,7 @@ def residuals(vals, rows):
     return np.array(res)
 
 
-def report(spec, rows, x0, v0, x, v, jac, runner, nfev, status, wall_s, spec_path):
+def report(spec, rows, x0, v0, x, v, jac, runner, nfev, status, wall_s, spec_path, check_rows, checks):
     p = spec["params"]
     r0, r1 = residuals(v0, rows), residuals(v, rows)
     agree0, agree1 = int(np.sum(np.abs(r0) <= 1)), int(np.sum(np.abs(r1) <= 1))
@@ -212,6 +218,15 @@ def report(spec, rows, x0, v0, x, v, jac, runner, nfev, status, wall_s, spec_pat
     for r, a0, e0, a1, e1 in zip(rows, v0, r0, v, r1):
         md.append(f"| {r['scene']} | {r['quantity']} | {r['paper']} {r['unit']} | {a0:.4g} | "
                   f"{e0:+.2f} | {a1:.4g} | {e1:+.2f} |")
+    if check_rows:
+        c0, c1 = residuals(checks[0], check_rows), residuals(checks[1], check_rows)
+        md += ["", "## Held-out rows (not fitted; run at the start and at the fitted set)", "",
+               f"Within 25 %: {int(np.sum(np.abs(c0) <= 1))} of {len(check_rows)} at the start, "
+               f"{int(np.sum(np.abs(c1) <= 1))} at the fit.", "",
+               "| scene | quantity | paper | start | r | fitted | r |", "|---|---|---|---|---|---|---|"]
+        for r, a0, e0, a1, e1 in zip(check_rows, checks[0], c0, checks[1], c1):
+            md.append(f"| {r['scene']} | {r['quantity']} | {r['paper']} {r['unit']} | {a0:.4g} | "
+                      f"{e0:+.2f} | {a1:.4g} | {e1:+.2f} |")
     md += ["", "## Sensitivities at the fit", "",
            "d(value)/d(ln x) for a log parameter, d(value)/dx otherwise, from the last Jacobian "
            "(forward differences; a `gap_to` parameter: per ln(gap_to - x)).", "",
@@ -232,6 +247,10 @@ def report(spec, rows, x0, v0, x, v, jac, runner, nfev, status, wall_s, spec_pat
     for r, a0, e0, a1, e1, s in zip(rows, v0, r0, v, r1, sens):
         w.writerow(["row", "", r["scene"], r["quantity"], r["unit"], r["paper"], f"{a0:.6g}",
                     f"{a1:.6g}", f"{e0:.4f}", f"{e1:.4f}"] + [f"{x:.4g}" for x in s])
+    if check_rows:
+        for r, a0, e0, a1, e1 in zip(check_rows, checks[0], c0, checks[1], c1):
+            w.writerow(["check", "", r["scene"], r["quantity"], r["unit"], r["paper"], f"{a0:.6g}",
+                        f"{a1:.6g}", f"{e0:.4f}", f"{e1:.4f}"] + [""] * len(p))
     return "\n".join(md) + "\n", buf.getvalue()
 
 
@@ -252,10 +271,11 @@ def main():
     if not os.access(a.bin, os.X_OK):
         die(f"no nervesim binary at {a.bin} (make)")
     spec = read_spec(a.spec)
-    for s in spec["scenes"]:
+    for s in spec["scenes"] + spec["check_scenes"]:
         if not os.path.isfile(os.path.join(ROOT, spec["scenes_dir"], s + ".ini")):
             die(f"spec scene {s}: no {spec['scenes_dir']}/{s}.ini")
-    rows = select_rows(a.values, spec)
+    rows = select_rows(a.values, spec, spec["scenes"])
+    check_rows = select_rows(a.values, spec, spec["check_scenes"])
     runner = Runner(a, spec)
     p = spec["params"]
     x0 = np.array([q.x0 for q in p])
@@ -274,8 +294,9 @@ def main():
     def fun(z):
         x = np.array([q.to_x(zi) for q, zi in zip(p, z)])
         k = tuple(np.round(z, 12))
-        if k not in cache:
-            cache[k] = runner.values(x, rows)
+        if k in cache:
+            return residuals(cache[k], rows)
+        cache[k] = runner.values(x, rows)
         r = residuals(cache[k], rows)
         print(f"  eval {len(cache):3d}: " + " ".join(f"{q.name}={xi:.4g}" for q, xi in zip(p, x)) +
               f"  sum r^2 = {np.sum(r**2):.4g}", flush=True)
@@ -283,13 +304,25 @@ def main():
 
     z0 = np.array([q.to_z(q.x0) for q in p])
     lo, hi = np.array([q.bounds_z()[0] for q in p]), np.array([q.bounds_z()[1] for q in p])
-    step = spec["diff_step"] / np.maximum(np.abs(z0), 1.0)  # scipy scales by max(1, |z|): absolute diff_step
-    res = least_squares(fun, z0, bounds=(lo, hi), method="trf", diff_step=step,
-                        max_nfev=max(1, (a.max_evals or spec["max_evals"]) // (len(p) + 1)), x_scale=1.0)
+    h = spec["diff_step"]
+
+    def jac(z):  # forward differences of absolute step h in z, backward at an upper bound
+        r0 = fun(z)
+        J = np.empty((len(r0), len(z)))
+        for j in range(len(z)):
+            dz = h if z[j] + h <= hi[j] else -h
+            zj = z.copy()
+            zj[j] += dz
+            J[:, j] = (fun(zj) - r0) / dz
+        return J
+
+    res = least_squares(fun, z0, jac=jac, bounds=(lo, hi), method="trf", x_scale=1.0,
+                        max_nfev=max(1, (a.max_evals or spec["max_evals"]) // (len(p) + 1)))
     x = np.array([q.to_x(zi) for q, zi in zip(p, res.x)])
     v = runner.values(x, rows)
+    checks = (runner.values(x0, check_rows), runner.values(x, check_rows)) if check_rows else None
     md, csv_text = report(spec, rows, x0, v0, x, v, res.jac, runner, res.nfev, res.message,
-                          time.time() - t0, os.path.abspath(a.spec))
+                          time.time() - t0, os.path.abspath(a.spec), check_rows, checks)
     os.makedirs(a.out_dir, exist_ok=True)
     write_atomic(os.path.join(a.out_dir, spec["name"] + ".md"), md)
     write_atomic(os.path.join(a.out_dir, spec["name"] + ".csv"), csv_text)
