@@ -331,6 +331,18 @@ static const NsKey KEYS[] = {
      "README \"Plausibility checks\")", 1},
     {"numerics", "max_steps", NS_KEY_DOUBLE, OFF(numerics.max_steps), "1e8", 1, 1e15, NULL, "",
      "refuse scenes needing more membrane steps ((t_end_ms + settle_ms) / dt_us) than this", 1},
+    {"numerics", "dt_control", NS_KEY_ENUM, OFF(numerics.dt_control), "fixed", 0, 0,
+     "fixed|adaptive", "", "membrane step: fixed = dt_us throughout; adaptive = chosen per step "
+     "from the embedded TR-BDF2 error estimate of V (Hosea & Shampine 1996; needs cable.method "
+     "= trbdf2), starting at dt_us, landing on stimulus, load, probe and snapshot times "
+     "(docs/studies/adaptive-step.md)"},
+    {"numerics", "dt_atol_mV", NS_KEY_DOUBLE, OFF(numerics.dt_atol_mV), "0.01", 1e-9, 1e3, NULL,
+     "mV", "adaptive: bound on the estimated local error of V per step, max over the nodes (the "
+     "gates' own error is not estimated)"},
+    {"numerics", "dt_min_us", NS_KEY_DOUBLE, OFF(numerics.dt_min_us), "0.1", 1e-6, 1e6, NULL,
+     "us", "adaptive: smallest step (a step this short is taken even above the tolerance)"},
+    {"numerics", "dt_max_us", NS_KEY_DOUBLE, OFF(numerics.dt_max_us), "1000", 1e-6, 1e7, NULL,
+     "us", "adaptive: largest step"},
 
     {"output", "probe_interval_ms", NS_KEY_DOUBLE, OFF(output.probe_interval_ms), "0.05", 1e-6,
      1e6, NULL, "ms", "sampling interval of probe time series"},

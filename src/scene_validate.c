@@ -104,6 +104,15 @@ static int on_step_grid(double x, double dt, double *lo, double *hi) {
 
 int scene_check_probe_interval(const Scene *s, NsError *err) {
   if (!s->membrane.enabled) return NS_OK; /* mechanics only: the interval is the loop's step */
+  /* adaptive steps land on every probe time (sim.c), whatever the interval */
+  if (s->numerics.dt_control == NS_DT_ADAPTIVE) {
+    if (s->numerics.dt_min_us > s->numerics.dt_max_us) {
+      ns_err(err, "scene: [numerics] dt_min_us = %g is above dt_max_us = %g",
+             s->numerics.dt_min_us, s->numerics.dt_max_us);
+      return NS_ERR_INPUT;
+    }
+    return NS_OK;
+  }
   const double dt = s->numerics.dt_us * 1e-3, p = s->output.probe_interval_ms;
   double lo, hi;
   const int grid = on_step_grid(p, dt, &lo, &hi);

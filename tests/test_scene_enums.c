@@ -75,6 +75,8 @@ static const Choice CHOICES[] = {
     {"numerics", "current_coupling", "explicit", NS_COUPLING_EXPLICIT},
     {"numerics", "current_coupling", "linearized", NS_COUPLING_LINEARIZED},
     {"numerics", "current_coupling", "auto", NS_COUPLING_AUTO},
+    {"numerics", "dt_control", "fixed", NS_DT_FIXED},
+    {"numerics", "dt_control", "adaptive", NS_DT_ADAPTIVE},
     {"electrical", "model", "cable", NS_MODEL_CABLE},
     {"electrical", "model", "patch", NS_MODEL_PATCH},
     {"clamp", "mode", "current", NS_CLAMP_CURRENT},

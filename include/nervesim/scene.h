@@ -52,6 +52,9 @@ typedef enum {
   NS_MIX_CENTRE = 0, NS_MIX_VOIGT = 1, NS_MIX_REUSS = 2, NS_MIX_GEOMETRIC = 3, NS_MIX_LAMINATE = 4
 } NsMixing;
 typedef enum { NS_GATES_RL = 0, NS_GATES_FE = 1, NS_GATES_RL2 = 2 } NsGateScheme;
+/* numerics.dt_control: the membrane step fixed at dt_us, or chosen by the TR-BDF2 error
+ * estimate (src/electric/elec_adapt.c) */
+typedef enum { NS_DT_FIXED = 0, NS_DT_ADAPTIVE = 1 } NsDtControl;
 /* cable: one cable per fibre (the bundle); patch: one space-clamped (isopotential) membrane
  * patch, docs/hh-patch.md */
 typedef enum { NS_MODEL_CABLE = 0, NS_MODEL_PATCH = 1 } NsElecModel;
@@ -159,6 +162,8 @@ typedef struct {
     double settle_ms;     /* unstimulated, uncoupled relaxation to rest before t = 0 */
     int allow_coarse_dt;  /* run although dt_us is above the spike's rise time */
     double max_steps;     /* refuse scenes needing more membrane steps than this */
+    int dt_control;       /* NsDtControl; adaptive: dt_us is the first step */
+    double dt_atol_mV, dt_min_us, dt_max_us; /* adaptive: local error bound, step limits */
   } numerics;
   struct {
     double probe_interval_ms, snapshot_interval_ms;
