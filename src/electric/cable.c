@@ -287,13 +287,14 @@ static int theta_step(Cable *c, double *v, const double *src, const double *gmem
  * solve of gamma dt / 2 with the history in the source (cable_kernel_trbdf2_src). Scratch:
  * work[0] keeps V0, work[1] the stage-2 source (the RKL2 fields, idle here). */
 static int trbdf2_step(Cable *c, double *v, const double *src, const double *gmem,
-                       double dt_ms, CableStepInfo *info, NsError *err) {
+                       double dt_ms, double *vg, CableStepInfo *info, NsError *err) {
   const double gamma = 2.0 - sqrt(2.0);
   const ptrdiff_t nn = (ptrdiff_t)c->nf * c->ld;
   double *v0 = c->work[0], *s2 = c->work[1];
   memcpy(v0, v, (size_t)nn * sizeof *v);
   ptrdiff_t nbad = cable_kernel_theta_lin(&c->op, src, gmem, gamma * dt_ms, 0.5, v, c->ws_theta);
   cable_kernel_trbdf2_src(&c->op, src, gmem, gamma, dt_ms, v0, v, s2);
+  if (vg) memcpy(vg, v, (size_t)nn * sizeof *v); /* the TR stage, for the error estimate */
   nbad += cable_kernel_theta_lin(&c->op, s2, gmem, 0.5 * gamma * dt_ms, 1.0, v, c->ws_theta);
   if (info) *info = (CableStepInfo){CABLE_TRBDF2, 2, c->dt_expl, dt_ms};
   if (nbad && err) snprintf(err->msg, sizeof err->msg, "cable: non-finite potential after a "
@@ -305,10 +306,16 @@ int cable_step_lin(Cable *c, double *v, const double *src, const double *gmem, d
                    CableMethod m, CableStepInfo *info, NsError *err) {
   if (!gmem) return cable_step(c, v, src, dt_ms, m, info, err);
   if (!(dt_ms > 0)) return bad(err, "time step must be > 0", 0, 0);
-  if (m == CABLE_TRBDF2) return trbdf2_step(c, v, src, gmem, dt_ms, info, err);
+  if (m == CABLE_TRBDF2) return trbdf2_step(c, v, src, gmem, dt_ms, NULL, info, err);
   if (m != CABLE_IMPLICIT && m != CABLE_CN)
     return bad(err, "a linearised membrane current needs the implicit, CN or TR-BDF2 method", 0, 0);
   return theta_step(c, v, src, gmem, dt_ms, m, info, err);
+}
+
+int cable_step_trbdf2_keep(Cable *c, double *v, const double *src, const double *gmem,
+                           double dt_ms, double *vg, NsError *err) {
+  if (!(dt_ms > 0)) return bad(err, "time step must be > 0", 0, 0);
+  return trbdf2_step(c, v, src, gmem, dt_ms, vg, NULL, err);
 }
 
 int cable_step(Cable *c, double *v, const double *src, double dt_ms, CableMethod m,
@@ -316,7 +323,7 @@ int cable_step(Cable *c, double *v, const double *src, double dt_ms, CableMethod
   int st, s = 1;
   if (!(dt_ms > 0)) return bad(err, "time step must be > 0", 0, 0);
   if (m == CABLE_IMPLICIT || m == CABLE_CN) return theta_step(c, v, src, NULL, dt_ms, m, info, err);
-  if (m == CABLE_TRBDF2) return trbdf2_step(c, v, src, NULL, dt_ms, info, err);
+  if (m == CABLE_TRBDF2) return trbdf2_step(c, v, src, NULL, dt_ms, NULL, info, err);
   if (m != CABLE_AUTO && m != CABLE_EXPLICIT && m != CABLE_RKL2)
     return bad(err, "unknown cable method", 0, 0);
   if (m == CABLE_EXPLICIT || (m == CABLE_AUTO && dt_ms <= c->dt_expl && !c->rkl2_stages)) {

@@ -28,3 +28,8 @@ struct Cable {
  * everything allocated is freed again (cable_fini of a zeroed Cable is a no-op). */
 int cable_init(Cable *c, const CableConfig *cfg, NsError *err);
 void cable_fini(Cable *c);
+
+/* A TR-BDF2 step (cable_step_lin with CABLE_TRBDF2) that also copies the trapezoidal stage
+ * V(t + gamma dt) into vg (nf*ld): the adaptive step's error estimate needs it. */
+int cable_step_trbdf2_keep(Cable *c, double *v, const double *src, const double *gmem,
+                           double dt_ms, double *vg, NsError *err);

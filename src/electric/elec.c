@@ -50,7 +50,8 @@ int elec_state_io(Elec *e, CkptIO *io) {
       CKPT_MEMBER("cv_t_cross0", e->cv, t_cross[0], nf),
       CKPT_MEMBER("cv_t_cross1", e->cv, t_cross[1], nf),
   };
-  return ckpt_table(io, "/state/elec", t, sizeof t / sizeof *t);
+  int rc = ckpt_table(io, "/state/elec", t, sizeof t / sizeof *t);
+  return rc ? rc : elec_adapt_state_io(e, io);
 }
 double elec_dt_ms(const Elec *e) { return e->dt; }
 
@@ -231,6 +232,7 @@ int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
              s->stimulus.amplitude_uA_cm2);
   if (e->method == CABLE_EXPLICIT && (rc = cable_check_dt(&e->cable, e->dt, err))) return rc;
   if ((rc = settle(e, s->numerics.settle_ms, err))) return rc;
+  if ((rc = elec_adapt_create(e, s, err))) return rc;
   return elec_setup_probes(e, s);
 }
 
@@ -238,6 +240,7 @@ void elec_destroy(Elec *e) {
   if (!e) return;
   membrane_state_fini(&e->ms);
   patch_destroy(e->patch);
+  elec_adapt_destroy(e->adapt);
   cable_fini(&e->cable);
   if (e->have_stim) cable_stim_destroy(&e->stim);
   ns_free(e->v), ns_free(e->src), ns_free(e->istim), ns_free(e->cscale), ns_free(e->gnode);
@@ -386,7 +389,7 @@ static int voltage_band(const Elec *e, double t0, double t1, int stim, NsError *
  * shorter t1 - t (the loop's clipped last step). */
 static double step_length(const Elec *e, double t, double t1) {
   const double h = t1 - t, tol = 1e-9 * e->dt + 4 * DBL_EPSILON * fabs(t1);
-  return fabs(h - e->dt) <= tol ? e->dt : h;
+  return e->adapt || fabs(h - e->dt) > tol ? h : e->dt; /* adaptive: every step its own */
 }
 
 int elec_step(Elec *e, double t, double t1, NsTimers *tm, NsError *err) {
@@ -407,8 +410,11 @@ int elec_step(Elec *e, double t, double t1, NsTimers *tm, NsError *err) {
   gather_patch_voltage(p->n, p->fibre, p->k, ld, e->v, e->v_patch);
   int rl2 = e->scheme == MEMBRANE_GATES_RL2;
   MembraneGates sch = rl2 ? MEMBRANE_GATES_RL : e->scheme;
-  ptrdiff_t bad = membrane_state_step(&e->ms, &e->mp, sch, e->fast, rl2 ? 0.5 * dt : dt,
-                                      e->v_patch);
+  /* staggered gates (rl, fe) sit half a step ahead of V: with steps of varying length the
+   * gates go from t - h_last/2 to t + dt/2, else they drift off the midpoint by half the
+   * change of step (first order); a fixed step keeps its own dt, bit for bit */
+  const double dtg = rl2 ? 0.5 * dt : e->adapt ? 0.5 * (e->h_last + dt) : dt;
+  ptrdiff_t bad = membrane_state_step(&e->ms, &e->mp, sch, e->fast, dtg, e->v_patch);
   ns_timer_stop(tm, tmem);
   if (bad) return membrane_trouble(e, t, t + (rl2 ? 0.5 : 1.0) * dt, err);
   ns_timer_start(tm, tcab);
@@ -428,8 +434,9 @@ int elec_step(Elec *e, double t, double t1, NsTimers *tm, NsError *err) {
   }
   CableStepInfo info;
   /* gnode is NULL unless linearized: then cable_step_lin is cable_step */
-  int rc = cable_step_lin(&e->cable, e->v, e->src, e->gnode, dt, e->method,
-                          &info, err);
+  double *vg = elec_adapt_vg(e); /* adaptive: keep the TR stage for the error estimate */
+  int rc = vg ? cable_step_trbdf2_keep(&e->cable, e->v, e->src, e->gnode, dt, vg, err)
+              : cable_step_lin(&e->cable, e->v, e->src, e->gnode, dt, e->method, &info, err);
   ns_timer_stop(tm, tcab);
   if (rc) {
     char m[NS_ERR_MAX];

@@ -55,6 +55,16 @@ double elec_dt_ms(const Elec *e);
 /* Write or read the evolving state (checkpoint table under /state/elec). */
 int elec_state_io(Elec *e, CkptIO *io);
 
+/* ---- adaptive steps (numerics.dt_control = adaptive, elec_adapt.c) ---- */
+int elec_adaptive(const Elec *e);
+/* One accepted step from t towards the event time t_stop (landing on it exactly when it gets
+ * there); *t1 is where it ended. Rejected tries are undone (gates, currents, V). */
+int elec_adapt_step(Elec *e, double t, double t_stop, double *t1, NsTimers *tm, NsError *err);
+/* The first stimulus pulse start or end after t_ms (INFINITY: none). */
+double elec_next_event(const Elec *e, double t_ms);
+/* Steps accepted, rejected, taken at dt_min above the tolerance; the next step's length (ms). */
+void elec_adapt_counts(const Elec *e, long *accepted, long *rejected, long *forced, double *h);
+
 /* ---- plausibility of the membrane step (elec_scene.c, README "Plausibility checks") ---- */
 /* The scene's active membrane (unstrained, AC = 0), space-clamped: rest, the fastest gate time
  * constant there, and the action potential after a 20 mV kick (rise = (V_peak - V_rest) / max

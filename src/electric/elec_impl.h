@@ -12,6 +12,8 @@ enum { Q_T, Q_V, Q_M, Q_H, Q_N, Q_THETA, Q_ENA, Q_EK, NQ }; /* probe quantities 
 
 /* [electrical] model = patch: the space-clamped patch (patch.c); NULL in the cable mode. */
 typedef struct ElecPatch ElecPatch;
+/* numerics.dt_control = adaptive: the step-length control (elec_adapt.c); NULL when fixed. */
+typedef struct ElecAdapt ElecAdapt;
 
 struct Elec {
   const Geometry *g;
@@ -37,6 +39,7 @@ struct Elec {
   CableCvProbe *cv;
   long steps;
   ElecPatch *patch;               /* non-NULL: patch mode (no cable, no patches of g) */
+  ElecAdapt *adapt;               /* non-NULL: adaptive steps */
   char stim_text[96];             /* the stimulus strength as the scene gives it, for faults */
 };
 
@@ -52,3 +55,10 @@ int elec_patch_parameters(Elec *e, const Scene *s, NsError *err);
 int elec_cable_from_geometry(Cable *c, const Scene *s, const Geometry *g, const double *cm_node,
                              const double *area_node, NsError *err);
 int elec_setup_stimulus(Elec *e, const Scene *s, NsError *err);
+
+/* elec_adapt.c: the controller's setup (NS_OK and nothing when the scene's step is fixed),
+ * teardown, checkpoint table, and the buffer elec_step keeps the TR stage in (NULL: fixed). */
+int elec_adapt_create(Elec *e, const Scene *s, NsError *err);
+void elec_adapt_destroy(ElecAdapt *a);
+int elec_adapt_state_io(Elec *e, CkptIO *io);
+double *elec_adapt_vg(Elec *e);
