@@ -146,9 +146,11 @@ static void put_arg(FILE *f, const char *a) {
 
 static int report_stop(const RunArgs *c, const char *self, const char *out, const SimResult *res,
                        const char *ckpt) {
-  fprintf(stderr, "%snervesim: stopped by %s at t = %.6g ms (step %ld of %ld); the state is "
+  char of[32] = ""; /* adaptive steps: the count is not known before the end */
+  if (res->steps > 0) snprintf(of, sizeof of, " of %ld", res->steps);
+  fprintf(stderr, "%snervesim: stopped by %s at t = %.6g ms (step %ld%s); the state is "
           "saved in %s and no output was written\nnervesim: resume with:", c->quiet ? "" : "\n",
-          ckpt_signal_name(res->stop_signal), res->t_ms, res->step, res->steps, ckpt);
+          ckpt_signal_name(res->stop_signal), res->t_ms, res->step, of, ckpt);
   put_arg(stderr, self);
   fputs(" run --resume", stderr);
   put_arg(stderr, ckpt);

@@ -49,6 +49,10 @@ typedef struct {
   /* loop counters: steps done, next probe / snapshot / checkpoint multiple, snapshots written */
   long n, next_probe, next_snap, next_ckpt;
   int nsnap;
+  /* adaptive electrical steps: the clock is t (steps are not n dt) and a pending step's end
+   * is t1_pending (fixed steps: both unused) */
+  int adapt;
+  double t, t1_pending;
   /* 1: step n+1 is under way: its membrane step and piezo update are done, its mechanics solve
    * was interrupted by a stop request (and the solid put back as it was before it); a resume
    * goes on from that solve */
@@ -74,7 +78,7 @@ static int snapshot(Run *r, double t_ms, NsError *err) {
 static int advance(Run *r, double t, double t1, NsTimers *tm, NsError *err) {
   int rc = NS_OK, solve = 1;
   if (!r->pending) {
-    if (r->e) rc = elec_step(r->e, t, t1, tm, err);
+    if (r->e && !r->adapt) rc = elec_step(r->e, t, t1, tm, err); /* adaptive: done already */
     solve = r->m && mechs_load_changes(r->m, t, t1);
     if (!rc && coupling_piezo(r->c, tm)) solve = 1;
   }
@@ -88,12 +92,14 @@ static int advance(Run *r, double t, double t1, NsTimers *tm, NsError *err) {
 /* Everything a resume needs besides the modules' own tables: the loop counters, the step
  * under way, and the coupling's piezo reference voltages and update counter. */
 static int run_state_io(Run *r, CkptIO *io) {
-  CkptField t[5 + COUPLING_NFIELD] = {
+  CkptField t[7 + COUPLING_NFIELD] = {
       CKPT_VAL("n", &r->n), CKPT_VAL("next_probe", &r->next_probe),
       CKPT_VAL("next_snap", &r->next_snap), CKPT_VAL("nsnap", &r->nsnap),
-      CKPT_VAL("pending", &r->pending),
+      CKPT_VAL("pending", &r->pending), CKPT_VAL("t", &r->t),
+      CKPT_VAL("t1_pending", &r->t1_pending),
   };
-  size_t nt = 5 + coupling_state_fields(r->c, t + 5);
+  size_t nt = r->adapt ? 7 : 5; /* the clock is state only when the steps are adaptive */
+  nt += coupling_state_fields(r->c, t + nt);
   int rc = ckpt_table(io, "/state/loop", t, nt);
   if (!rc && r->e) rc = elec_state_io(r->e, io);
   if (!rc && r->m) rc = mechs_state_io(r->m, io);
@@ -173,6 +179,16 @@ static double timer_seconds(const NsTimers *t, const char *name) {
   return 0;
 }
 
+/* Adaptive steps: the next time a step must end on (probe, snapshot, stimulus edge, load
+ * breakpoint, the end of the run). */
+static double next_stop(const Run *r, const Scene *s, double t) {
+  double stop = fmin(s->scene.t_end_ms, r->next_probe * s->output.probe_interval_ms);
+  if (s->output.snapshot_interval_ms > 0)
+    stop = fmin(stop, r->next_snap * s->output.snapshot_interval_ms);
+  stop = fmin(stop, elec_next_event(r->e, t));
+  return r->m ? fmin(stop, mechs_next_breakpoint(r->m, t)) : stop;
+}
+
 int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const SimOptions *o,
             SimResult *res, NsError *err) {
   memset(res, 0, sizeof *res);
@@ -183,6 +199,7 @@ int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const 
   int rc = s->membrane.enabled ? elec_create(&r.e, s, g, err) : NS_OK;
   if (!rc && s->mechanics.enabled) rc = mechs_create(&r.m, s, g, err);
   if (!rc) rc = coupling_create(&r.c, s, g, r.e, r.m);
+  r.adapt = r.e && elec_adaptive(r.e);
   if (!rc && o->resume > 0) rc = run_restore(&r, o, err);
   ns_timer_stop(o->timers, te);
   double t_end = s->scene.t_end_ms, probe_dt = s->output.probe_interval_ms;
@@ -190,14 +207,17 @@ int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const 
   /* The electrical step drives the loop; without it the probe interval does. */
   double dt = r.e ? elec_dt_ms(r.e) : probe_dt;
   long steps = (long)ceil(t_end / dt - 1e-9);
-  res->steps = steps;
-  if (!rc && o->resume > 0 && (r.n < (r.pending ? 0 : 1) || r.n >= steps)) {
-    ns_err(err, "%s: step %ld is not inside this scene's run of %ld steps", o->resume_path, r.n, steps);
+  res->steps = r.adapt ? 0 : steps; /* adaptive: known at the end */
+  if (!rc && o->resume > 0 && (r.n < (r.pending ? 0 : 1) ||
+                               (r.adapt ? !(r.t < t_end) : r.n >= steps))) {
+    ns_err(err, "%s: step %ld (t = %.9g ms) is not inside this scene's run", o->resume_path, r.n,
+           r.adapt ? r.t : r.n * dt);
     rc = NS_ERR_INPUT;
   }
   if (!rc && o->resume > 0) {
-    res->ckpt = o->resume_path, res->ckpt_t_ms = r.n * dt;
-    if (o->ckpt_every_ms > 0) r.next_ckpt = (long)floor(r.n * dt / o->ckpt_every_ms + 1e-9) + 1;
+    const double tr = r.adapt ? r.t : r.n * dt;
+    res->ckpt = o->resume_path, res->ckpt_t_ms = tr;
+    if (o->ckpt_every_ms > 0) r.next_ckpt = (long)floor(tr / o->ckpt_every_ms + 1e-9) + 1;
   }
   int tobs = ns_timer_id(o->timers, "probes"), tout = ns_timer_id(o->timers, "output");
   NsProgress pr;
@@ -211,9 +231,13 @@ int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const 
     if (r.m) mechs_observe(r.m, 0.0, 1);
     if (snap_dt > 0) rc = snapshot(&r, 0.0, err);
   }
-  for (long n = r.n; n < steps && !rc; n++) {
-    double t = n * dt, t1 = (n + 1) * dt;
+  for (long n = r.n; (r.adapt ? r.t < t_end : n < steps) && !rc; n++) {
+    double t = r.adapt ? r.t : n * dt, t1 = (n + 1) * dt;
     if (t1 > t_end) t1 = t_end;
+    if (r.adapt && r.pending) t1 = r.t1_pending; /* its electrical step is done */
+    else if (r.adapt && (rc = elec_adapt_step(r.e, t, next_stop(&r, s, t), &t1, o->timers, err)))
+      break;
+    r.t1_pending = t1;
     if ((rc = advance(&r, t, t1, o->timers, err))) {
       /* stopped in mid-solve: checkpoint the state at t (step n done, step n + 1 pending) */
       if (rc == NS_INTERRUPTED && !(rc = checkpoint_point(&r, s, o, t, dt, res, err)))
@@ -224,7 +248,8 @@ int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const 
     if (record) r.next_probe = (long)floor(t1 / probe_dt + 1e-9) + 1;
     ns_timer_start(o->timers, tobs);
     if (r.e) elec_observe(r.e, t1, record);
-    if (r.m && (record || n + 1 == steps)) mechs_observe(r.m, t1, record);
+    const int last = r.adapt ? !(t1 < t_end) : n + 1 == steps;
+    if (r.m && (record || last)) mechs_observe(r.m, t1, record);
     ns_timer_stop(o->timers, tobs);
     if (snap_dt > 0 && t1 >= r.next_snap * snap_dt - 1e-9 * dt) {
       r.next_snap = (long)floor(t1 / snap_dt + 1e-9) + 1;
@@ -233,6 +258,7 @@ int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const 
       ns_timer_stop(o->timers, tout);
     }
     r.n = n + 1;
+    r.t = t1;
     if (pr.running) {
       long inc = 0, evals = 0;
       if (r.m) mechs_counts(r.m, &inc, &evals);
@@ -240,8 +266,9 @@ int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const 
                                              timer_seconds(o->timers, "mechanics") - mech0,
                                              ns_wtime() - t_loop));
     }
-    if (!rc && r.n < steps) rc = checkpoint_point(&r, s, o, t1, dt, res, err);
+    if (!rc && !last) rc = checkpoint_point(&r, s, o, t1, dt, res, err);
   }
+  if (!rc && r.adapt) steps = res->steps = r.n;
   if (!rc) {
     res->step = steps, res->t_ms = t_end;
     ns_progress_end(&pr, 1);
@@ -255,7 +282,14 @@ int sim_run(const Scene *s, const Geometry *g, hid_t out, NsSummary *sum, const 
     if (!rc) rc = probes_paper(s, g, r.e, r.m, out, sum, err);
     if (!rc) rc = coupling_write(r.c, out, err);
     if (o->report) {
-      fprintf(o->report, "run: %ld steps of %.6g ms", steps, dt);
+      if (r.adapt) {
+        long acc, rej, forced;
+        double h;
+        elec_adapt_counts(r.e, &acc, &rej, &forced, &h);
+        fprintf(o->report, "run: %ld adaptive steps (%ld rejected, %ld at dt_min above the "
+                "tolerance), mean %.6g ms", steps, rej, forced, t_end / (double)steps);
+      } else
+        fprintf(o->report, "run: %ld steps of %.6g ms", steps, dt);
       if (r.m) {
         long inc, evals;
         mechs_counts(r.m, &inc, &evals);

@@ -291,6 +291,22 @@ void mechs_destroy(Mechs *m) {
   free(m);
 }
 
+double mechs_next_breakpoint(const Mechs *m, double t) {
+  double next = INFINITY, bp[4 + MECH_AMP_TABLE_MAX + 4];
+  int nb = 0;
+  const double b4[4] = {m->on_ms, m->on_ms + m->ramp_ms, m->off_ms, m->off_ms + m->ramp_ms};
+  for (int i = 0; i < 4; i++) bp[nb++] = b4[i];
+  if (m->load.amplitude == MECH_AMP_TABLE || m->load.amplitude == MECH_AMP_FRIEDLANDER) {
+    double b[MECH_AMP_TABLE_MAX + 4];
+    int n = mech_load_breakpoints(&m->load, b, MECH_AMP_TABLE_MAX + 4);
+    for (int i = 0; i < n; i++) bp[nb++] = b[i] * 1e3;
+  }
+  const double eps = 1e-12 * fmax(1.0, fabs(t));
+  for (int i = 0; i < nb; i++)
+    if (isfinite(bp[i]) && bp[i] > t + eps) next = fmin(next, bp[i]);
+  return next;
+}
+
 int mechs_load_changes(const Mechs *m, double t0, double t1) {
   double bp[4] = {m->on_ms, m->on_ms + m->ramp_ms, m->off_ms, m->off_ms + m->ramp_ms};
   for (int i = 0; i < 4; i++)

@@ -19,6 +19,8 @@ void mechs_destroy(Mechs *m);
 int mechs_advance(Mechs *m, double t_ms, NsTimers *tm, NsError *err);
 /* 1 when the interval (t0, t1] contains a load breakpoint or lies inside a ramp. */
 int mechs_load_changes(const Mechs *m, double t0_ms, double t1_ms);
+/* The first load breakpoint (on, end of ramp, off, table points) after t_ms; INFINITY: none. */
+double mechs_next_breakpoint(const Mechs *m, double t_ms);
 /* Probe sampling at t_ms (record = store a sample) and summary tracking. */
 void mechs_observe(Mechs *m, double t_ms, int record);
 int mechs_write(const Mechs *m, hid_t out, NsError *err); /* NsStatus; err names the dataset */
