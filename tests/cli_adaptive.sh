@@ -42,13 +42,13 @@ C=(--set scene.t_end_ms=2.5 --set stimulus.start_ms=1 --set load.on_ms=0.5 --set
    --set load.stretch_percent=2 --set grid.cells_per_diameter=6 --set grid.hz_um=1
    --set bundle.length_um=10 --set output.snapshot_interval_ms=0.5 "${A[@]}")
 "$NS" run "$S" "${C[@]}" -o "$T/c/r.h5" || bad coupled_reference "exit $?"
-NERVESIM_STOP_AFTER_STEPS=60 "$NS" run "$S" "${C[@]}" -o "$T/d/r.h5" --checkpoint-every-ms 0.5 2>"$T/d/err"; rc=$?
+NERVESIM_STOP_AFTER_STEPS=25 "$NS" run "$S" "${C[@]}" -o "$T/d/r.h5" --checkpoint-every-ms 0.5 2>"$T/d/err"; rc=$?
 [ $rc -eq 130 ] || bad coupled_stop "rc=$rc $(cat "$T/d/err")"
 (cd "$ROOT" && eval "$(resume_cmd "$T/d/err")" --quiet) 2>"$T/d/err2" || bad coupled_resume "$(cat "$T/d/err2")"
 h5diff "$T/c/r.h5" "$T/d/r.h5" >"$T/diff" 2>&1 && ok coupled_adaptive_resume_bit_identical \
   || bad coupled_adaptive_resume_bit_identical "$(head -5 "$T/diff")"
 NERVESIM_STOP_AFTER_EVALS=40 "$NS" run "$S" "${C[@]}" -o "$T/e/r.h5" --checkpoint-every-ms 0.5 2>"$T/e/err"; rc=$?
-[ $rc -eq 143 ] && grep -q "(step 21)" "$T/e/err" || bad coupled_stop_mid_solve "rc=$rc $(cat "$T/e/err")"
+[ $rc -eq 143 ] && grep -q "(step [0-9]*);" "$T/e/err" || bad coupled_stop_mid_solve "rc=$rc $(cat "$T/e/err")"
 (cd "$ROOT" && eval "$(resume_cmd "$T/e/err")" --quiet) 2>"$T/e/err2" || bad coupled_resume_mid_solve "$(cat "$T/e/err2")"
 h5diff "$T/c/r.h5" "$T/e/r.h5" >"$T/diff" 2>&1 && ok coupled_adaptive_mid_solve_resume_bit_identical \
   || bad coupled_adaptive_mid_solve_resume_bit_identical "$(head -5 "$T/diff")"

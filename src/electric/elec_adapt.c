@@ -200,8 +200,8 @@ void elec_adapt_counts(const Elec *e, long *accepted, long *rejected, long *forc
   *forced = a ? a->forced : 0, *h = a ? a->h : e->dt;
 }
 
-/* The controller's state: the next step length and the counters (a resume goes on bit for
- * bit). Only adaptive scenes have the table. */
+/* The controller's state: the next step length, the last one and the counters (a resume
+ * goes on bit for bit). Only adaptive scenes have the table. */
 int elec_adapt_state_io(Elec *e, CkptIO *io) {
   ElecAdapt *a = e->adapt;
   if (!a) return NS_OK;
@@ -209,6 +209,7 @@ int elec_adapt_state_io(Elec *e, CkptIO *io) {
       CKPT_VAL("h", &a->h), CKPT_VAL("after_reject", &a->after_reject),
       CKPT_VAL("accepted", &a->accepted), CKPT_VAL("rejected", &a->rejected),
       CKPT_VAL("forced", &a->forced), CKPT_VAL("err_last", &a->err_last),
+      CKPT_VAL("h_last", &e->h_last), /* the staggered gates' next step depends on it */
   };
   return ckpt_table(io, "/state/elec_adapt", t, sizeof t / sizeof *t);
 }
