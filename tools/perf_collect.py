@@ -353,6 +353,8 @@ STUDIES = [
     ("work-precision.md", "electrical knobs: membrane step, gate scheme, cable method, current "
      "coupling, RKL2 stages, fast kernels (three scenes)", "make workprecision"),
     ("wp-myelinated.md", "cable method on myelinated fibres, every slice", "make workprecision"),
+    ("adaptive-step.md", "adaptive membrane step against the fixed step (thin axon, bundle)",
+     "tools/wp_adapt.py --plot perf/results/wp_adapt.png"),
     ("wp-coupling.md", "coupled scenes: grid spacing, Poisson's ratio, tol_force, piezo_tol, "
      "membrane step, mass scaling", "make wp-coupling"),
     ("wp-tolforce.md", "mechanics.tol_force on compression and elastic scenes",
