@@ -4,7 +4,7 @@
  * about 1/25 of the 10 us run's 1 mV, 0.04 mV):
  *  (a) at dt_atol_mV = 0.01 the L-infinity error in V (every slice, every probe time) is below
  *      100 atol: the estimate bounds the local error per step, and the spike's passage sums
- *      some hundred of them (measured 0.42 mV);
+ *      some hundred of them (measured 0.38 mV);
  *  (b) ten times tighter: the error falls by 10^(2/3) (error per step ~ h^3 = atol, global
  *      ~ h^2 ~ atol^(2/3)) within a factor 2, the step count grows by about 10^(1/3);
  *  (c) the quiet stretch 10-20 ms takes one step per probe interval (40), against 400 fixed

@@ -31,23 +31,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "elec_impl.h"
-
-#define FAC_MAX 2.0
-#define FAC_MIN 0.2
-#define SAFETY 0.9
-
-enum { SV_M, SV_H, SV_N, SV_MLS, SV_HLS, SV_I, SV_G, SV_VP, SV_NP, /* per patch */
-       SV_V = SV_NP, SV_INVC, SV_N_ALL };
-
-struct ElecAdapt {
-  double atol, h_min, h_max, h; /* h: the length the next step tries */
-  int after_reject;             /* 1: the last try was rejected (no growth on the next) */
-  long accepted, rejected, forced; /* forced: accepted at dt_min above the tolerance */
-  double err_last;              /* the last accepted step's error / atol */
-  double *v0, *vg, *z, *est;    /* nf*ld: step start, TR stage, scratch, filtered estimate */
-  double *save[SV_N_ALL];       /* the state before the step, restored on a rejection */
-};
+#include "elec_adapt_impl.h"
 
 int elec_adapt_create(Elec *e, const Scene *s, NsError *err) {
   if (s->numerics.dt_control != NS_DT_ADAPTIVE) return NS_OK;
@@ -90,7 +74,7 @@ static void state_arrays(Elec *e, double *arr[SV_N_ALL], size_t len[SV_N_ALL]) {
   for (int q = 0; q < SV_N_ALL; q++) arr[q] = p[q], len[q] = q < SV_NP ? np : nn;
 }
 
-static void save_or_restore(Elec *e, int save) {
+void elec_adapt_save_restore(Elec *e, int save) {
   double *arr[SV_N_ALL];
   size_t len[SV_N_ALL];
   state_arrays(e, arr, len);
@@ -103,7 +87,7 @@ static void save_or_restore(Elec *e, int save) {
 
 /* The filtered estimate of the step just taken (V0 in a->v0, the TR stage in a->vg, V1 in
  * e->v, e->src and e->gnode as the step used them), max over the nodes of |est| / atol. */
-static double estimate(Elec *e, double h) {
+double elec_adapt_estimate(Elec *e, double h) {
   ElecAdapt *a = e->adapt;
   Cable *c = &e->cable;
   const double w = sqrt(2.0) / 4.0, d = (2.0 - sqrt(2.0)) / 2.0;
@@ -130,54 +114,6 @@ static double estimate(Elec *e, double h) {
   for (int f = 0; f < c->nf; f++)
     for (int k = 0; k < c->n; k++) m = fmax(m, fabs(a->est[f * ld + k]));
   return m / a->atol;
-}
-
-/* One accepted step from t towards t_stop (an event time: the step lands on it exactly when
- * it reaches it, and two equal steps cover a stretch shorter than two steps); *t1 its end. A
- * step whose estimate exceeds the tolerance, or that fails numerically (a gate out of range,
- * V out of band), is undone and retried shorter; at dt_min it is taken (counted as forced),
- * and a numerical failure there is reported. */
-int elec_adapt_step(Elec *e, double t, double t_stop, double *t1, NsTimers *tm, NsError *err) {
-  ElecAdapt *a = e->adapt;
-  const ptrdiff_t nn = (ptrdiff_t)e->cable.nf * e->cable.ld;
-  for (;;) {
-    const double rest = t_stop - t;
-    double h = a->h, tt;
-    int clipped = 1;
-    if (h >= rest * (1.0 - 1e-12)) h = rest, tt = t_stop;
-    else if (2.0 * h > rest) h = 0.5 * rest, tt = t + h; /* no sliver: two equal steps */
-    else tt = t + h, clipped = 0;
-    h = tt - t;
-    save_or_restore(e, 1);
-    const long steps = e->steps;
-    const double h_last = e->h_last;
-    memcpy(a->v0, e->v, (size_t)nn * sizeof(double));
-    int rc = elec_step(e, t, tt, tm, err);
-    if (rc && rc != NS_ERR_NUMERIC) return rc;
-    const double en = rc ? INFINITY : estimate(e, h);
-    if (en <= 1.0 || h <= a->h_min * (1.0 + 1e-12)) {
-      if (rc) return rc; /* a failure at the smallest step: the step's own report */
-      if (en > 1.0) a->forced++;
-      const double fac = en > 0 ? fmin(FAC_MAX, fmax(FAC_MIN, SAFETY * pow(en, -1.0 / 3.0)))
-                                : FAC_MAX;
-      double hn = h * (a->after_reject ? fmin(fac, 1.0) : fac);
-      /* a step cut short for an event: its estimate may say shrink, or grow beyond the length
-       * that was cut, never shrink for the cut alone (a sliver before an event) */
-      if (clipped && fac >= 1.0) hn = fmax(a->h, hn);
-      a->h = fmin(fmax(hn, a->h_min), a->h_max);
-      a->after_reject = 0;
-      a->err_last = en;
-      a->accepted++;
-      *t1 = tt;
-      return NS_OK;
-    }
-    save_or_restore(e, 0);
-    e->steps = steps, e->h_last = h_last;
-    a->rejected++;
-    a->after_reject = 1;
-    const double fac = rc ? 0.25 : fmax(FAC_MIN, SAFETY * pow(en, -1.0 / 3.0));
-    a->h = fmax(h * fac, a->h_min);
-  }
 }
 
 /* The first stimulus pulse edge after t (INFINITY: none). */
