@@ -5,7 +5,7 @@ fibre, at every probe time) against a fine fixed-step reference of the same scen
 grid: the error is the time discretisation's alone; Richardson-extrapolated from two fixed
 steps), its step count and CPU time.
 
-  tools/wp_adapt.py [--bin build/nervesim] [--out perf/results/wp_adapt] [--scene INI ...]
+  tools/wp_adapt.py [--bin build/nervesim] [--out build/wp_adapt] [--scene INI ...]
                     [--ref-dt-us 1.25] [--quick]
 
 Prints one table per scene (markdown rows, as in docs/studies/adaptive-step.md). Runs are
@@ -113,7 +113,7 @@ def study(binary, ini, out, ref_dt_us, fixed, atols):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--bin", default="build/nervesim")
-    ap.add_argument("--out", default="perf/results/wp_adapt")
+    ap.add_argument("--out", default="build/wp_adapt")
     ap.add_argument("--scene", action="append")
     ap.add_argument("--ref-dt-us", type=float, default=1.25)
     ap.add_argument("--quick", action="store_true", help="three fixed steps, three tolerances")
