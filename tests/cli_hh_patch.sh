@@ -5,6 +5,9 @@
 # for bit; a probe interval below the step or off its grid is refused with the nearest valid
 # values, unless output.probe_off_grid. Prints cmocka-style totals.
 set -u
+# outputs record their creation time (created_utc): fixed, so that the resumed and the
+# uninterrupted outputs compare whole (the runs may straddle a second)
+export SOURCE_DATE_EPOCH=1700000000
 NS=$(realpath "${1:-build/nervesim}")
 T=$(mktemp -d /tmp/ns_patch_XXXXXX)
 trap 'rm -rf "$T"' EXIT

@@ -23,7 +23,8 @@ void elec_destroy(Elec *e);
 /* One membrane step from t_ms to exactly t1_ms (the caller owns the clock): gates,
  * currents, stimulus, cable. The step is the module's own dt when t1 - t is dt to round-off
  * (|t1 - t - dt| <= 1e-9 dt + 4 ulp(t1): a full step's arithmetic is bit-identical however
- * the caller formed t and t1), else t1 - t (a clipped last step, shorter than dt). */
+ * the caller formed t and t1), else t1 - t (a clipped last step, shorter than dt); with
+ * adaptive steps always t1 - t (elec_adapt_step chooses it). */
 int elec_step(Elec *e, double t_ms, double t1_ms, NsTimers *tm, NsError *err);
 /* Probe sampling, spike and conduction-velocity detection at time t_ms (after a step). */
 void elec_observe(Elec *e, double t_ms, int record);
