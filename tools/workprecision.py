@@ -38,10 +38,12 @@ noise is smaller and they dominate the cost); the CSV column n_timed says how ma
 median is made of. --quiet-load L makes each timing repeat wait (up to --max-wait s) for the
 1-minute load average to fall below L.
 
-Metrics, all on the fibre #3 probe (output.probe_interval_ms = 0.01 for every run):
+Metrics, all on the fibre #3 probe (output.probe_interval_ms = 0.01, or every step where the
+step is longer: 0.02 at 20 us, 0.04 at 40 us; nervesim refuses an interval that is not a whole
+number of steps):
   linf_mV      max over t of |V(t) - V_ref(t)| on the case's own probe times, the reference
                interpolated there (exact when they are common: every dt here divides 10 us
-               except 20 us, whose samples are every 20 us, a subset of the reference's)
+               except 20 and 40 us, whose samples are every step, a subset of the reference's)
   peak_err_mV  max over spikes of |peak V - reference peak V| (peaks refined by a parabola
                through the three samples around the sampled maximum)
   spike_err_ms max over spikes of |t - t_ref| of the 0 mV upward crossings (linear
@@ -71,7 +73,7 @@ import time
 
 import numpy as np
 
-from wp_lib import load_json, require_bin  # the coupled study's shared helpers (tools/wp_lib.py)
+from wp_lib import load_json, probe_interval_ms, require_bin  # the coupled study's shared helpers (tools/wp_lib.py)
 
 SCENE_INI = "scenes/bundle_electrical.ini"
 SCENES = {  # name -> (extra --set overrides, description)
@@ -83,7 +85,7 @@ SCENES = {  # name -> (extra --set overrides, description)
     "ac1": (["membrane.AC=1", "membrane.trauma_strain=0"],
             "AC = 1 from the start: every Na channel left-shifted by LS = 10 mV"),
 }
-COMMON = ["output.probe_interval_ms=0.01", "output.xdmf=false"]
+COMMON = ["output.xdmf=false"]  # and the probe interval of sets_of
 FIBRE = 3
 LEVEL_MV = 0.0  # spike-time level
 TOL_LINF_MV, TOL_SPIKE_MS = 0.5, 0.05
@@ -172,7 +174,7 @@ def label(c):
 
 def sets_of(scene, c):
     s = SCENES[scene][0] + COMMON + [
-        f"numerics.dt_us={c['dt']:g}", f"numerics.gate_scheme={c['gate']}",
+        f"output.probe_interval_ms={probe_interval_ms(c['dt'])}", f"numerics.dt_us={c['dt']:g}", f"numerics.gate_scheme={c['gate']}",
         f"cable.method={c['method']}", f"numerics.fast_kernels={'true' if c['fast'] else 'false'}",
         f"cable.rkl2_stages={c['stages']}",
         f"numerics.current_coupling={'linearized' if c.get('lin') else 'explicit'}"]
@@ -639,7 +641,7 @@ def write_md(rows, notes, scenes, path, args):
              f"{time.strftime('%Y-%m-%d')}; raw numbers in `{args.out}/workprecision.csv`, "
              f"plots `{args.out}/wp_<scene>.png`. Scene file `{SCENE_INI}` (4-fibre bundle, mechanics off, "
              f"fibre #3 stimulated at 20 and 100 ms, 140 ms simulated), every run with "
-             f"`output.probe_interval_ms = 0.01`, 1 thread, `nice -n 10`.\n")
+             f"`output.probe_interval_ms = 0.01` (every step at 20 and 40 µs), 1 thread, `nice -n 10`.\n")
     L.append("Scenes: " + "; ".join(f"**{s}**: {SCENES[s][1]}"
                                    + (f" (`--set {' '.join(SCENES[s][0])}`)" if SCENES[s][0] else "")
                                    for s in scenes) + ".\n")

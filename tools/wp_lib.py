@@ -151,6 +151,14 @@ def require_bin(path, tool):
                          "nothing run or written")
 
 
+def probe_interval_ms(dt_us, want_ms=0.01):
+    """The shortest probe interval of at least want_ms that is a whole number of membrane steps
+    dt_us (nervesim refuses any other: [output] probe_off_grid), as a --set value: every step
+    when the step is longer than want_ms. The old rounding up gave the same samples."""
+    n = max(1, math.ceil(want_ms * 1e3 / dt_us - 1e-9))
+    return f"{n * dt_us / 1e3:.12g}"
+
+
 def order2(h1, h2, e1, e2):
     """Order from two errors against a (finer) reference."""
     if e1 > 0 and e2 > 0 and h1 != h2 and math.isfinite(e1) and math.isfinite(e2):
