@@ -227,6 +227,50 @@ static void test_stride_exact(void **state) {
   assert_int_equal(steps[1], steps[0]); /* dense calls add no steps */
 }
 
+/* Landing cuts (t_final_s = 0: every call's last step is cut to end on the call's time): the
+ * step after a landing resumes from the step the rule had chosen before the cut, not from the
+ * cut step (which then regrew by dt_growth, 5 %, per step: after a cut to half a step, 14
+ * steps to recover). Calls every 2.5 steps of the whole-step run: each call then takes at
+ * most 3 steps (2 whole, 1 cut), where growing from the cut step needed 5 or more; the rule's
+ * step never falls below the whole-step run's mean. The balance still closes. */
+static void test_landing_resumes_step(void **state) {
+  (void)state;
+  const double T = 4 * 4e-6 / 1000.0, tend = T / 4;
+  Fix f;
+  make_bar(&f, 20, 1e-3, T / 4, 0, 0);
+  f.st->p.t_final_s = tend;
+  MechSolveInfo si;
+  assert_int_equal(mech_advance(f.st, tend, &si), NS_OK);
+  const long whole = f.st->dyn.steps;
+  const double dt = tend / whole; /* the mean whole step */
+  unmake(&f);
+  make_bar(&f, 20, 1e-3, T / 4, 0, 0);
+  f.st->p.t_final_s = 0;
+  const double h = 2.5 * dt;
+  long calls = 0, kmax = 0;
+  double rule_min = INFINITY;
+  for (double t = 0; t < tend * (1 - 1e-12); calls++) {
+    t = fmin(tend, t + h);
+    const long s0 = f.st->dyn.steps;
+    int rc = mech_advance(f.st, t, &si);
+    if (rc) printf("  %s\n", f.st->diag.err.msg);
+    assert_int_equal(rc, NS_OK);
+    kmax = f.st->dyn.steps - s0 > kmax ? f.st->dyn.steps - s0 : kmax;
+    rule_min = fmin(rule_min, f.st->dyn.dt_s);
+    assert_close(f.st->load.time_s, t, 1e-12 * tend);
+  }
+  const long landed = f.st->dyn.steps;
+  Summary s = scan(mech_history(f.st));
+  printf("  whole steps: %ld (mean %.4g s); landing on %ld calls every 2.5 steps: %ld steps, "
+         "at most %ld per call, the rule's step >= %.4g s; balance max %.2e of max W_ext\n",
+         whole, dt, calls, landed, kmax, rule_min, s.bal);
+  assert_true(kmax <= 3);
+  assert_true(landed <= 3 * calls);
+  assert_true(rule_min >= 0.99 * dt);
+  assert_true(s.bal <= TOL);
+  unmake(&f);
+}
+
 /* Bulk-viscosity study, uniaxial strain (docs/studies/bulk-viscosity.md): a 1 x 1 x 200 bar
  * on lateral rollers (the dilatational wave, where tr d is the whole strain rate and the
  * viscosity acts fully), end displacement ramped over nr cells' transit time. At the time the
@@ -316,6 +360,7 @@ int main(void) {
       cmocka_unit_test(test_ringing),        cmocka_unit_test(test_plastic_impact),
       cmocka_unit_test(test_pressure_step),  cmocka_unit_test(test_reactions),
       cmocka_unit_test(test_variable_step),  cmocka_unit_test(test_stride_exact),
+      cmocka_unit_test(test_landing_resumes_step),
       cmocka_unit_test(test_bv_study_uniaxial),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

@@ -341,7 +341,7 @@ typedef struct {
   long steps;       /* dynamic steps so far */
   long evaluations; /* quasistatic force evaluations so far, every solver and predictor */
   double time_s;    /* time of the committed state */
-  double dt_s;      /* dynamic step in use */
+  double dt_s;      /* dynamic step the rule chose last (a step cut to land on a call's end is not) */
 } MechCounts;
 void mech_counts(const MechState *st, MechCounts *c);
 const MechParams *mech_params(const MechState *st);

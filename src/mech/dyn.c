@@ -31,11 +31,13 @@ static int energy_grace(const MechState *st, double dt) {
 }
 
 /* The step the rule takes from the present state: the fixed one, or the safety share of the
- * element limit, grown by at most dt_growth per step. */
+ * element limit, grown by at most dt_growth per step from the last step the rule chose (dt_s:
+ * a step cut to land on a call's end is not the rule's, and growing from it made the step
+ * crawl back at 5 % a step after every landing). */
 static double dyn_rule_dt(const MechState *st) {
   if (st->p.dt_fixed_s > 0) return st->p.dt_fixed_s;
   double dt = st->p.dt_safety * st->dyn.dt_limit;
-  return st->dyn.dt_prev_s > 0 ? fmin(dt, st->p.dt_growth * st->dyn.dt_prev_s) : dt;
+  return st->dyn.dt_s > 0 ? fmin(dt, st->p.dt_growth * st->dyn.dt_s) : dt;
 }
 
 /* The kinetic energy of the present state (step n): 1/2 v_{n-1/2} M v_{n+1/2}, v_{n+1/2} from
@@ -96,6 +98,7 @@ int mech_dynamic_run(MechState *st, double t_end, MechSolveInfo *info) {
       return mech_fault_dynamic(st, MECH_FAULT_STEP, st->load.time_s, dt, lim, st->dyn.dt_cell,
                                 "fixed step above the element stable limit, refused");
     const double t_stop = cut ? t_end : st->p.t_final_s; /* never past the run's end */
+    const double dt_rule = dt; /* before a landing cut: what the next step grows from */
     if (st->load.time_s + dt > t_stop) dt = t_stop - st->load.time_s;
     /* for reports: the step the rule asks for, not one cut to t_end or still growing */
     const double full = st->p.dt_fixed_s > 0 ? st->p.dt_fixed_s : st->p.dt_safety * lim;
@@ -182,7 +185,7 @@ int mech_dynamic_run(MechState *st, double t_end, MechSolveInfo *info) {
     st->dyn.dt_limit = hs.dt_min;
     st->dyn.dt_cell = hs.dt_cell;
     st->dyn.dt_prev_s = dt;
-    st->dyn.dt_s = dt;
+    st->dyn.dt_s = dt_rule;
     st->dyn.steps++;
     steps++;
     row_due = st->p.history_stride > 0 && st->dyn.steps % st->p.history_stride == 0;

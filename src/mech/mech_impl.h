@@ -107,7 +107,8 @@ typedef struct {
 } MechQsState;
 
 typedef struct {
-  double dt_s, dt_prev_s; /* step in use, previous step */
+  double dt_s;            /* the rule's last step (before a cut to land on a call's end) */
+  double dt_prev_s;       /* the last step taken (cut or not) */
   double dt_limit;        /* element limit of the last force evaluation (s) */
   ptrdiff_t dt_cell;
   long steps;
