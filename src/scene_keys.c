@@ -250,6 +250,9 @@ static const NsKey KEYS[] = {
      "ns", "dynamic: fixed step (0 = automatic); one above the limit is refused"},
     {"mechanics", "mass_scale_dt_ns", NS_KEY_DOUBLE, OFF(mechanics.mass_scale_dt_ns), "0", 0,
      1e12, NULL, "ns", "dynamic: selective mass scaling to this element step (0 = off)"},
+    {"mechanics", "dt_min_fraction", NS_KEY_DOUBLE, OFF(mechanics.dt_min_fraction), "1e-3", 0,
+     0.5, NULL, "", "dynamic: stop with a fault when the automatic step falls below this "
+     "fraction of the first step (a crushed element; 0 = never)"},
     {"mechanics", "bulk_viscosity_linear", NS_KEY_DOUBLE, OFF(mechanics.bulk_viscosity_linear),
      "0.06", 0, 10, NULL, "", "dynamic: linear bulk viscosity (docs/studies/bulk-viscosity.md)"},
     {"mechanics", "bulk_viscosity_quadratic", NS_KEY_DOUBLE,

@@ -195,6 +195,7 @@ int mechs_params(MechParams *p, const Scene *s, const Geometry *g, NsError *err)
   p->dt_growth = s->mechanics.dt_growth;
   p->dt_fixed_s = s->mechanics.dt_fixed_ns * 1e-9;
   p->mass_scale_dt_s = s->mechanics.mass_scale_dt_ns * 1e-9;
+  p->dt_min_fraction = s->mechanics.dt_min_fraction;
   p->bv_lin = s->mechanics.bulk_viscosity_linear;
   p->bv_quad = s->mechanics.bulk_viscosity_quadratic;
   p->history_stride = s->mechanics.history_stride;

@@ -19,7 +19,8 @@ fault() {
   local name=$1 want_rc=$2 ck_t=$3 every=$4 texts=$5; shift 6
   local d="$T/$name" msg rc t_ck why=""
   mkdir -p "$d"
-  msg=$("$NS" run "$@" --quiet --checkpoint-every-ms "$every" -o "$d/r.h5" 2>&1); rc=$?
+  # a time limit: a fault that is not caught shows as exit 124, not as a run that grinds on
+  msg=$(timeout 300 "$NS" run "$@" --quiet --checkpoint-every-ms "$every" -o "$d/r.h5" 2>&1); rc=$?
   echo "  $name: $msg"
   [ $rc -eq "$want_rc" ] || why="exit $rc, expected $want_rc"
   local IFS='|'
@@ -56,12 +57,30 @@ ms|load factor 0 -> 1|cell 0 (i,j,k) = (0,0,0)|remedy: smaller increments ([mech
 max_increment = 1|that cell is ECM" -- "${Q[@]}" --set material.hardening=elastic \
   --set material.nu=0 --set material.ecm_nu=0 "${UNI[@]}" --set load.pressure_kPa=2e6 --set mechanics.max_increment=1 \
   --set mechanics.elastic_strain=1
-# Dynamic: a 10 GPa pressure step at 2 ns crushes the surface cells.
+# Dynamic: a 10 GPa pressure step at 2 ns crushes the surface cells. With linear bulk
+# viscosity 0.06 and no step floor, an element inverts at 2.3 ns.
+CRUSH=("${W[@]}" --set load.type=pressure --set load.stretch_percent=0 --set load.ramp_ms=0
+       --set load.on_ms=2e-6 --set scene.t_end_ms=5e-6 --set load.pressure_kPa=1e7)
 fault inverted_dynamic 4 2e-06 1e-6 "mechanics: dynamic: inverted element at t = 2.30546e-06 \
 ms|J = -2.53e-16 at cell 153 (i,j,k) = (9,0,1)|element stable limit 0.02656 ns|remedy: a \
-smaller load, a longer load.ramp_ms" -- "${W[@]}" --set load.type=pressure \
-  --set load.stretch_percent=0 --set load.ramp_ms=0 --set load.on_ms=2e-6 --set scene.t_end_ms=5e-6 \
-  --set load.pressure_kPa=1e7
+smaller load, a longer load.ramp_ms" -- "${CRUSH[@]}" --set mechanics.bulk_viscosity_linear=0.06 \
+  --set mechanics.dt_min_fraction=0
+
+# (b') the step floor (mechanics.dt_min_fraction, default 1e-3 of the element limit at the
+# start). Linear bulk viscosity 0.01: the corner surface cell is squeezed to 0.14 % of its
+# size 0.04 ns after the step (it used to grind on below 1e-17 ns for tens of minutes).
+fault min_step_crushing 4 2e-06 1e-6 "mechanics: dynamic: stable step collapsed at t = \
+2.04025e-06 ms|element stable limit 2.073e-05 ns, below [mechanics] dt_min_fraction = 0.001 of \
+its value at the start, 0.02792 ns|cell 144 (i,j,k) = (0,0,1)|length scale 0.00139 of \
+undeformed|likely cause: element crushing|bulk_viscosity_linear, now 0.01|that cell is ECM" \
+  -- "${CRUSH[@]}" --set mechanics.bulk_viscosity_linear=0.01
+# Linear 0.06: the same cell, still a quarter of its volume, where the quadratic term of the
+# violent compression holds the step (viscosity factor 0.0018 against 0.94 at rest), just
+# before the inversion above.
+fault min_step_viscosity 4 2e-06 1e-6 "mechanics: dynamic: stable step collapsed at t = \
+2.30537e-06 ms|element stable limit 2.313e-05 ns|cell 144 (i,j,k) = (0,0,1)|J = 0.251|likely \
+cause: a compression so fast that the quadratic bulk viscosity (now 1.2)|viscosity factor \
+0.00177, at rest 0.942" -- "${CRUSH[@]}" --set mechanics.bulk_viscosity_linear=0.06
 
 # (c) a gate outside [0, 1]: forward-Euler gates at 100 us overshoot in the action potential
 # (m = 1.0045 at 2.9 ms); the message names the gate, patch, fibre, slice and the Euler bound.

@@ -62,6 +62,7 @@ static void test_mech_defaults(void **state) {
   SAME(eig_elastic);
   SAME(dt_safety);
   SAME(dt_growth);
+  SAME(dt_min_fraction);
   SAME(dt_fixed_s);
   SAME(mass_scale_dt_s);
   SAME(bv_lin);

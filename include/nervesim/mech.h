@@ -67,7 +67,8 @@ typedef enum {
   MECH_FAULT_NOCONV,    /* quasistatic: residual above tol_force after max_iter */
   MECH_FAULT_DIVERGED,  /* NaN/Inf in the residual or the nodal update */
   MECH_FAULT_ENERGY,    /* dynamic: the energy balance grew past energy_tol */
-  MECH_FAULT_STEP       /* dynamic: a fixed step above the element limit, refused */
+  MECH_FAULT_STEP,      /* dynamic: a fixed step above the element limit, refused */
+  MECH_FAULT_MINSTEP    /* dynamic: the element limit fell below dt_min_fraction of the first */
 } MechFault;
 
 /* ---- material ------------------------------------------------------------------------- */
@@ -153,6 +154,9 @@ typedef struct {
   double dt_fixed_s;              /* 0: automatic; else this step (refused above the limit) */
   int allow_unstable;             /* 1: run a fixed step above the limit (tests the detector) */
   double mass_scale_dt_s;         /* selective mass scaling to this element step, 0 = off */
+  double dt_min_fraction;         /* automatic step: a fault when the element limit falls below
+                                     this fraction of the first step's limit (crushing), 0 =
+                                     never, default 1e-3 */
   double bv_lin, bv_quad;         /* bulk viscosity, defaults 0.06 and 1.2 */
   double energy_tol;              /* balance error that flags an instability, default 0.05 */
   int history_stride;             /* dynamic: record every n steps, default 100 */

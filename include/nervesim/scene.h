@@ -136,7 +136,7 @@ typedef struct {
     int cg_coarse;
     double hourglass, max_increment, tol_force, tol_energy, mass_safety, eig_tol;
     int max_iter;
-    double dt_safety, dt_growth, dt_fixed_ns, mass_scale_dt_ns, bulk_viscosity_linear,
+    double dt_safety, dt_growth, dt_fixed_ns, mass_scale_dt_ns, dt_min_fraction, bulk_viscosity_linear,
         bulk_viscosity_quadratic;
     int history_stride;
   } mechanics;

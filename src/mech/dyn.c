@@ -70,7 +70,7 @@ int mech_dynamic_run(MechState *st, double t_end, MechSolveInfo *info) {
     a.bv_lin = st->p.bv_lin;  /* limit with the bulk-viscosity factor from the first step */
     a.bv_quad = st->p.bv_quad;
     mech_hex8_forces(&a, &hs);
-    st->dyn.dt_limit = hs.dt_min;
+    st->dyn.dt_limit = st->dyn.dt_limit0 = hs.dt_min;
     st->dyn.dt_cell = hs.dt_cell;
     mech_external_forces(st, mech_load_factor(L, st->load.time_s), st->fld.fext);
     for (ptrdiff_t b = 0; b < st->fld.nbnd; b++)
@@ -93,6 +93,14 @@ int mech_dynamic_run(MechState *st, double t_end, MechSolveInfo *info) {
     if (ns_stop_requested()) return NS_INTERRUPTED; /* the caller restores the committed state */
     ns_stop_count_eval(); /* one force evaluation per step (NERVESIM_STOP_AFTER_EVALS) */
     const double lim = st->dyn.dt_limit;
+    /* The step floor (as Radioss' /DT/BRICK/STOP, LS-DYNA's DTMIN): an element limit 1000x
+     * below the first one means a cell crushed to a sliver or a compression the viscosity
+     * resists only by shrinking the step; left alone the run grinds on at ever smaller steps
+     * (a 10 GPa step load with linear bulk viscosity 0.01: below 1e-17 ns, tens of minutes)
+     * instead of stopping where the mesh failed. A fixed step is refused above the limit. */
+    if (!(st->p.dt_fixed_s > 0) && st->p.dt_min_fraction > 0 &&
+        lim < st->p.dt_min_fraction * st->dyn.dt_limit0)
+      return mech_fault_dyn_minstep(st, st->load.time_s, lim, st->dyn.dt_cell);
     double dt = dyn_rule_dt(st);
     if (st->p.dt_fixed_s > 0 && dt > lim && !st->p.allow_unstable)
       return mech_fault_dynamic(st, MECH_FAULT_STEP, st->load.time_s, dt, lim, st->dyn.dt_cell,

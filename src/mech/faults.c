@@ -196,3 +196,68 @@ int mech_fault_dynamic(MechState *st, MechFault f, double t_s, double dt, double
            extra, remedy);
   return set_fault(st, f, cell, node);
 }
+
+/* The length scale l = J V0 / (largest current face area) of cell c, as the force kernel
+ * takes it (kernels/mech_hex8.c), and its undeformed value min(hx, hy, hz); the cell's
+ * dilatational speed c_d (the laminate's stiffest axis) with the density in use. */
+static void cell_scales(const MechState *st, ptrdiff_t c, double *J, double *ell, double *ell0,
+                        double *cd) {
+  const Grid *g = st->g;
+  int i, j, k;
+  grid_cell_ijk(g, c, &i, &j, &k);
+  const double hx = g->hx[i], hy = g->hy[j], hz = g->hz[k];
+  double F[9];
+  mech_cell_F(st, c, F);
+  const double C[9] = {F[4] * F[8] - F[5] * F[7], F[5] * F[6] - F[3] * F[8],
+                       F[3] * F[7] - F[4] * F[6], F[2] * F[7] - F[1] * F[8],
+                       F[0] * F[8] - F[2] * F[6], F[1] * F[6] - F[0] * F[7],
+                       F[1] * F[5] - F[2] * F[4], F[2] * F[3] - F[0] * F[5],
+                       F[0] * F[4] - F[1] * F[3]};
+  *J = det3(F);
+  const double ax = sqrt(C[0] * C[0] + C[3] * C[3] + C[6] * C[6]) * hy * hz;
+  const double ay = sqrt(C[1] * C[1] + C[4] * C[4] + C[7] * C[7]) * hx * hz;
+  const double az = sqrt(C[2] * C[2] + C[5] * C[5] + C[8] * C[8]) * hx * hy;
+  *ell = *J * hx * hy * hz / fmax(ax, fmax(ay, az));
+  *ell0 = fmin(hx, fmin(hy, hz));
+  const MechMatK *m = &st->matk[st->fld.region[c]];
+  double Mp = (st->fld.lam_cell ? st->fld.lam_cell[c] : m->lam) +
+              2 * (st->fld.mu_cell ? st->fld.mu_cell[c] : m->mu);
+  if (st->fld.aniso_idx && st->fld.aniso_idx[c] >= 0) {
+    const double *C6 = st->fld.aniso_C + (ptrdiff_t)st->fld.aniso_idx[c] * MECH_ANISO_N;
+    Mp = fmax(Mp, fmax(C6[0], fmax(C6[7], C6[14])));
+  }
+  *cd = sqrt(Mp / st->fld.rho_cell[c]);
+}
+
+int mech_fault_dyn_minstep(MechState *st, double t_s, double lim, ptrdiff_t cell) {
+  const MechParams *p = &st->p;
+  if (cell < 0 || cell >= st->ncell) cell = 0;
+  double J, ell, ell0, cd;
+  cell_scales(st, cell, &J, &ell, &ell0, &cd);
+  /* the limit is l / c_d x (sqrt(1 + xi^2) - xi), xi = b1 + b2^2 l |tr d| / c_d: what is
+   * left of it once the length is accounted for is the bulk viscosity's share */
+  const double visc = lim * cd / ell, visc0 = sqrt(1 + p->bv_lin * p->bv_lin) - p->bv_lin;
+  char c[160], cause[400];
+  cell_place(st, cell, c, sizeof c);
+  if (!(J > 0))
+    snprintf(cause, sizeof cause, "likely cause: element inversion (J <= 0) under a load too "
+             "large or too fast for the mesh; remedy: a smaller load, a longer load.ramp_ms or "
+             "a finer grid");
+  else if (ell < 0.1 * ell0)
+    snprintf(cause, sizeof cause, "likely cause: element crushing (the cell is squeezed to %.3g "
+             "of its size%s); remedy: more linear bulk viscosity ([mechanics] "
+             "bulk_viscosity_linear, now %g; 0.06 resists crushing), a smaller load, a longer "
+             "load.ramp_ms or a finer grid", ell / ell0,
+             p->bv_lin < 0.06 ? ", which little linear bulk viscosity lets happen" : "", p->bv_lin);
+  else
+    snprintf(cause, sizeof cause, "likely cause: a compression so fast that the quadratic bulk "
+             "viscosity (now %g) holds the step at about 1/(2 b2^2 |tr d|) (viscosity factor "
+             "%.3g, at rest %.3g); remedy: a longer load.ramp_ms or a smaller load (a smaller "
+             "bulk_viscosity_quadratic lets the cells ring instead)", p->bv_quad, visc, visc0);
+  ns_err(&st->diag.err, "dynamic: stable step collapsed at t = %.6g ms: element stable limit "
+         "%.4g ns, below [mechanics] dt_min_fraction = %g of its value at the start, %.4g ns, at %s "
+         "(J = %.3g, length scale %.3g of undeformed, viscosity factor %.3g); %s; "
+         "dt_min_fraction = 0 runs on regardless", 1e3 * t_s, 1e9 * lim, p->dt_min_fraction,
+         1e9 * st->dyn.dt_limit0, c, J, ell / ell0, visc, cause);
+  return set_fault(st, MECH_FAULT_MINSTEP, cell, -1);
+}

@@ -110,6 +110,7 @@ typedef struct {
   double dt_s;            /* the rule's last step (before a cut to land on a call's end) */
   double dt_prev_s;       /* the last step taken (cut or not) */
   double dt_limit;        /* element limit of the last force evaluation (s) */
+  double dt_limit0;       /* the element limit at the start (the step floor's reference) */
   ptrdiff_t dt_cell;
   long steps;
   int u_saved;            /* the sweep already moved u into u_n */
@@ -208,6 +209,9 @@ int mech_fault_qs_noconv(MechState *st, double t_s, double lam0, double lam, dou
 int mech_fault_qs_diverged(MechState *st, double t_s, double lam0, double lam, int restarts);
 int mech_fault_dynamic(MechState *st, MechFault f, double t_s, double dt, double lim,
                        ptrdiff_t cell, const char *what);
+/* The element limit lim (at cell) fell below dt_min_fraction of the first one: the cell's
+ * state says which of inversion, crushing or a violent compression's viscosity it is. */
+int mech_fault_dyn_minstep(MechState *st, double t_s, double lim, ptrdiff_t cell);
 
 /* ---- output.c ------------------------------------------------------------------------- */
 void mech_history_append(MechState *st, double t_s, double iterations);

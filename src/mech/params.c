@@ -102,6 +102,7 @@ void mech_params_default(MechParams *p) {
   p->mg_coarse_iter = 400;
   p->dt_safety = 0.9;
   p->dt_growth = 1.05;
+  p->dt_min_fraction = 1e-3; /* src/mech/dyn.c: the step floor */
   p->bv_lin = 0.06; /* as Abaqus; docs/studies/bulk-viscosity.md recommends 0.01 */
   p->bv_quad = 1.2;
   p->energy_tol = 0.05;
