@@ -154,7 +154,9 @@ static void test_dynamic_vs_static(void **s) {
       double R = 0, U = 0;
       int n = 0;
       for (int q = 1; q <= 200; q++, n++) {  /* average over 4 periods */
-        assert_int_equal(mech_advance(f.st, 41 * T + q * 4 * T / 200, &si), NS_OK);
+        rc = mech_advance(f.st, 41 * T + q * 4 * T / 200, &si);
+        if (rc) printf("  call %d: %s\n", q, f.st->diag.err.msg);
+        assert_int_equal(rc, NS_OK);
         R += mech_reaction_z0(f.st);
         U += f.st->fld.u[nmid];
       }

@@ -106,8 +106,18 @@ int mech_dynamic_run(MechState *st, double t_end, MechSolveInfo *info) {
       return mech_fault_dynamic(st, MECH_FAULT_STEP, st->load.time_s, dt, lim, st->dyn.dt_cell,
                                 "fixed step above the element stable limit, refused");
     const double t_stop = cut ? t_end : st->p.t_final_s; /* never past the run's end */
-    const double dt_rule = dt; /* before a landing cut: what the next step grows from */
-    if (st->load.time_s + dt > t_stop) dt = t_stop - st->load.time_s;
+    /* Landing on t_stop: the last (up to) 50 steps before it are equal, no longer than the
+     * rule's, and the next step grows from the rule's step (dt_rule), not from a cut one
+     * (which regrew by dt_growth a step, so that the step crawled after every landing).
+     * Equal steps rather than whole ones and a cut sliver: n whole steps and a short one,
+     * repeated call after call, is parametrically unstable in the central difference below
+     * the stable limit (undamped, a mode at 0.9 of the limit grows 1.8x per call of 5.6
+     * steps; it broke tests/test_mech_dyn.c's averaging calls at bulk viscosity 0.01), while
+     * equal steps change the step only between calls, and from whole steps by <= 1/50. The
+     * steps depend on t_stop alone, so with t_final_s the calls do not change them. */
+    const double dt_rule = dt, rem = t_stop - st->load.time_s;
+    if (dt >= rem * (1 - 1e-12)) dt = rem;
+    else if (rem < 50 * dt) dt = rem / ceil(rem / dt * (1 - 1e-12));
     /* for reports: the step the rule asks for, not one cut to t_end or still growing */
     const double full = st->p.dt_fixed_s > 0 ? st->p.dt_fixed_s : st->p.dt_safety * lim;
     ra.beta = st->dyn.dt_prev_s > 0 ? 0.5 * (st->dyn.dt_prev_s + dt) : 0.5 * dt;
