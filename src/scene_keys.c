@@ -254,7 +254,8 @@ static const NsKey KEYS[] = {
      0.5, NULL, "", "dynamic: stop with a fault when the automatic step falls below this "
      "fraction of the first step (a crushed element; 0 = never)"},
     {"mechanics", "bulk_viscosity_linear", NS_KEY_DOUBLE, OFF(mechanics.bulk_viscosity_linear),
-     "0.06", 0, 10, NULL, "", "dynamic: linear bulk viscosity (docs/studies/bulk-viscosity.md)"},
+     "0.01", 0, 10, NULL, "", "dynamic: linear bulk viscosity (docs/studies/bulk-viscosity.md; "
+     "was 0.06)"},
     {"mechanics", "bulk_viscosity_quadratic", NS_KEY_DOUBLE,
      OFF(mechanics.bulk_viscosity_quadratic), "1.2", 0, 100, NULL, "",
      "dynamic: quadratic bulk viscosity"},

@@ -37,12 +37,12 @@ fault() {
 }
 
 # (a) energy growth, dynamic mode: the automatic step at the full element estimate
-# (dt_safety = 1) is not stable on this bar; the energy balance catches it at 1.24 ns, after the
+# (dt_safety = 1) is not stable on this bar; the energy balance catches it at 1.25 ns, after the
 # checkpoint of 1 ns, and names the step, the limit, the fastest node and the remedy.
 W=("$ROOT/scenes/mech/wave_bar.ini" --set grid.hz_um=1)
 fault energy_growth 4 1e-06 1e-6 "dynamic: energy growth: balance error|of the energy scale|\
-at t = 1.23841e-06 ms|step 0.02287 ns vs element stable limit 0.02656 ns|fastest node 3548 \
-(i,j,k) = (12,12,20)|remedy: a smaller [mechanics] dt_safety (now 1)" -- "${W[@]}" \
+at t = 1.25297e-06 ms|step 0.02495 ns vs element stable limit 0.02792 ns|fastest node 2353 \
+(i,j,k) = (0,12,13)|remedy: a smaller [mechanics] dt_safety (now 1)" -- "${W[@]}" \
   --set mechanics.dt_safety=1
 
 # (b) inverted elements. Quasistatic: 2 GPa of lateral pressure on an elastic, nu = 0 bundle in
@@ -114,7 +114,7 @@ else bad late_step_load_is_not_energy_growth "$msg"; fi
 
 # A fixed dynamic step above the element limit is refused (bad input, exit 2) with the limit.
 fault step_above_limit_refused 2 - 1e-6 "fixed step above the element stable limit, refused at \
-t = 0 ms|step 0.2 ns vs element stable limit 0.02656 ns|dt_fixed_ns <= 0.02656" -- "${W[@]}" \
+t = 0 ms|step 0.2 ns vs element stable limit 0.02792 ns|dt_fixed_ns <= 0.02792" -- "${W[@]}" \
   --set mechanics.dt_fixed_ns=0.2
 
 echo "[==========] $((pass + fail)) test(s) run."

@@ -157,7 +157,7 @@ typedef struct {
   double dt_min_fraction;         /* automatic step: a fault when the element limit falls below
                                      this fraction of the first step's limit (crushing), 0 =
                                      never, default 1e-3 */
-  double bv_lin, bv_quad;         /* bulk viscosity, defaults 0.06 and 1.2 */
+  double bv_lin, bv_quad;         /* bulk viscosity, defaults 0.01 and 1.2 */
   double energy_tol;              /* balance error that flags an instability, default 0.05 */
   int history_stride;             /* dynamic: record every n steps, default 100 */
   double t_final_s;               /* dynamic: the run's end. A call of mech_advance to an

@@ -103,7 +103,7 @@ void mech_params_default(MechParams *p) {
   p->dt_safety = 0.9;
   p->dt_growth = 1.05;
   p->dt_min_fraction = 1e-3; /* src/mech/dyn.c: the step floor */
-  p->bv_lin = 0.06; /* as Abaqus; docs/studies/bulk-viscosity.md recommends 0.01 */
+  p->bv_lin = 0.01; /* docs/studies/bulk-viscosity.md (was 0.06, as Abaqus) */
   p->bv_quad = 1.2;
   p->energy_tol = 0.05;
   p->history_stride = 100;
