@@ -111,10 +111,11 @@ int mech_dynamic_run(MechState *st, double t_end, MechSolveInfo *info) {
      * (which regrew by dt_growth a step, so that the step crawled after every landing).
      * Equal steps rather than whole ones and a cut sliver: n whole steps and a short one,
      * repeated call after call, is parametrically unstable in the central difference below
-     * the stable limit (undamped, a mode at 0.9 of the limit grows 1.8x per call of 5.6
-     * steps; it broke tests/test_mech_dyn.c's averaging calls at bulk viscosity 0.01), while
-     * equal steps change the step only between calls, and from whole steps by <= 1/50. The
-     * steps depend on t_stop alone, so with t_final_s the calls do not change them. */
+     * the stable limit (undamped 1-DOF, step at 0.9 of the limit: the worst frequency grows
+     * 1.8x per call of 5.6 steps; it broke tests/test_mech_dyn.c's averaging calls at bulk
+     * viscosity 0.01), while equal steps change the step only between calls, and from whole
+     * steps by <= 1/50. The steps depend on t_stop alone, so with t_final_s the calls do not
+     * change them. */
     const double dt_rule = dt, rem = t_stop - st->load.time_s;
     if (dt >= rem * (1 - 1e-12)) dt = rem;
     else if (rem < 50 * dt) dt = rem / ceil(rem / dt * (1 - 1e-12));
