@@ -88,8 +88,8 @@ static int report_trace(hid_t f, const char *path, const char *name, int csv) {
       if (len[n] > rows) rows = len[n];
       n++;
     }
-    /* the documented order (README "Output"): time, the electrical columns, the mechanical
-     * ones; anything else after them in name order */
+    /* the documented order (docs/usage.md "Output (HDF5)"): time, the electrical columns,
+     * the mechanical ones; anything else after them in name order */
     static const char *const DOC[] = {"time_ms", "V_mV", "m", "h", "n", "theta_mV", "E_Na_mV",
                                       "E_K_mV", "ux_nm", "uz_nm", "Etot", "PE", "areal_strain"};
     int order[128], k = 0, used[128] = {0};

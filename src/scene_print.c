@@ -1,5 +1,5 @@
 /* The resolved scene as text: one key's value, the whole scene as INI, and the key reference
- * (the README's table, from the schema). */
+ * (docs/keys.md, from the schema). */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>

@@ -10,7 +10,7 @@ typedef struct {
   int quiet;
   NsTimers *timers;
   FILE *report;           /* the end-of-run counts (steps, solves, evaluations), or NULL */
-  /* checkpoints (README "Checkpoint and restart") */
+  /* checkpoints (docs/usage.md "Checkpoint and restart") */
   const char *ckpt_path;  /* where checkpoints go (written on a stop request too); NULL: never */
   double ckpt_every_ms;   /* > 0: also at every multiple of this simulated time */
   const char *out_path;   /* recorded in the checkpoint, for the resume command */

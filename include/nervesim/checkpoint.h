@@ -1,5 +1,5 @@
 /* nervesim checkpoints: the generic plumbing behind `run --checkpoint-every-ms` / `--resume`
- * (README "Checkpoint and restart").
+ * (docs/usage.md "Checkpoint and restart").
  *
  * Each module describes its evolving state as a table of fields (name, pointer, count) and
  * hands it to ckpt_table(), which writes or reads it as datasets of one group; a field added

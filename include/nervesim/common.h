@@ -59,7 +59,7 @@ double *ns_alloc_double(ptrdiff_t n);
 void *ns_alloc_bytes(size_t bytes);
 void ns_free(void *p);
 
-/* Stop requests (README "Checkpoint and restart"). The signal handler (checkpoint.c) records
+/* Stop requests (docs/usage.md "Checkpoint and restart"). The signal handler (checkpoint.c) records
  * the signal here and every long loop polls it (the mechanics solvers each iteration, the time
  * loop each step), so a module needs no checkpoint code to give up cleanly: it returns
  * NS_INTERRUPTED and its caller restores the last committed state. ns_stop_request is

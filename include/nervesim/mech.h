@@ -60,7 +60,7 @@ typedef enum {
   MECH_MIX_CENTRE = 0, MECH_MIX_VOIGT = 1, MECH_MIX_REUSS = 2, MECH_MIX_GEOMETRIC = 3,
   MECH_MIX_LAMINATE = 4
 } MechMixing;
-/* What a failed solve or step ran into (README "Faults"); mech_error says it in words. */
+/* What a failed solve or step ran into (docs/usage.md "Faults"); mech_error says it in words. */
 typedef enum {
   MECH_FAULT_NONE = 0,
   MECH_FAULT_INVERTED,  /* an element with J = det F <= 0 */

@@ -251,5 +251,5 @@ void scene_value_text(const Scene *s, const NsKey *k, char *buf, size_t len);
 void scene_print(FILE *f, const Scene *s);
 /* A key's accepted range as text, "[min, max]" or "[min, inf)". */
 void scene_range_text(const NsKey *k, char *buf, size_t len);
-/* The key reference as a Markdown table (README) */
+/* The key reference as a Markdown table (docs/keys.md) */
 void scene_print_reference(FILE *f);

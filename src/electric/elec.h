@@ -66,7 +66,8 @@ double elec_next_event(const Elec *e, double t_ms);
 /* Steps accepted, rejected, taken at dt_min above the tolerance; the next step's length (ms). */
 void elec_adapt_counts(const Elec *e, long *accepted, long *rejected, long *forced, double *h);
 
-/* ---- plausibility of the membrane step (elec_scene.c, README "Plausibility checks") ---- */
+/* ---- plausibility of the membrane step (elec_scene.c; docs/usage.md "Input and
+ * plausibility checks") ---- */
 /* The scene's active membrane (unstrained, AC = 0), space-clamped: rest, the fastest gate time
  * constant there, and the action potential after a 20 mV kick (rise = (V_peak - V_rest) / max
  * dV/dt). NAN where there is none (no stable rest; inexcitable: rise_ms). */

@@ -1,5 +1,5 @@
-/* Mechanics faults (README "Faults"): what went wrong, where, and what to change. The solvers
- * call these where a fault arises; each fills diag (err, fault, fault_cell/node) and
+/* Mechanics faults (docs/usage.md "Faults"): what went wrong, where, and what to change. The
+ * solvers call these where a fault arises; each fills diag (err, fault, fault_cell/node) and
  * returns the status to pass up. They run only after a failure, so each may take a pass over
  * the mesh to find the place (the force kernel only says that some cell inverted). */
 #include <math.h>
