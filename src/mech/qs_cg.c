@@ -421,8 +421,8 @@ fail:
  * carried from one re-solve to the next without evaluations: K D_new = (r_s - r_final) + a K D
  * (pz_f), exact up to the tangent's drift and the leftovers r_final (~tol each). Only the norm
  * is used, as the reference of the relative test, and the estimate drifts (measured on
- * scenes/bundle_coupled_rest.ini: 2e-4 of the norm per re-solve, 0.75 % after 30), which in an unloaded
- * scene, where this norm is the reference, moved the axial displacement by 0.9 % (the
+ * scenes/bundle_coupled_rest.ini: 2e-4 of the norm per re-solve, 0.75 % after 30), which in
+ * an unloaded scene, where this norm is the reference, moved the axial displacement by 0.9 % (the
  * tolerance-level noise of the slowest mode; perf/PIEZO_RESOLVE.md). So the estimate is used
  * only where the reaction is the reference: the last re-solve's norm below half the force
  * scale (and the CG evaluates u_n after all if the estimate comes within 0.9 of it), and the
