@@ -218,51 +218,68 @@ ptrdiff_t cable_kernel_rkl2_stage(const CableOp *op, const double *src, double m
   return run(&P);
 }
 
-/* One node: src = i_stim - sum j area; with g (the patches' dI/dV) also gs = sum g area. */
+/* One node: src = i_stim - sum j area; with g (the patches' dI/dV) also gs = sum g area.
+ * ix (patch groups): patch p's j and g are entry of[p] of the group arrays; the products and
+ * their order are those of the per-patch sum, so the result is the same to the bit. */
 static inline __attribute__((always_inline)) void
-gather_node(const int hg, int n, ptrdiff_t ld, const ptrdiff_t *restrict slice_start,
-            const double *restrict area_cm2, const double *restrict j_uA_cm2,
-            const double *restrict g_mS_cm2, const double *restrict i_stim,
-            double *restrict src, double *restrict gs, ptrdiff_t i) {
+gather_node(const int hg, const int ix, int n, ptrdiff_t ld, const ptrdiff_t *restrict slice_start,
+            const int32_t *restrict of, const double *restrict area_cm2,
+            const double *restrict j_uA_cm2, const double *restrict g_mS_cm2,
+            const double *restrict i_stim, double *restrict src, double *restrict gs,
+            ptrdiff_t i) {
   const ptrdiff_t o = (i / n) * ld + i % n;
   double s = i_stim ? i_stim[o] : 0.0, q = 0.0;
   for (ptrdiff_t p = slice_start[i]; p < slice_start[i + 1]; p++) {
-    s -= j_uA_cm2[p] * area_cm2[p];
-    if (hg) q += g_mS_cm2[p] * area_cm2[p];
+    const ptrdiff_t r = ix ? of[p] : p;
+    s -= j_uA_cm2[r] * area_cm2[p];
+    if (hg) q += g_mS_cm2[r] * area_cm2[p];
   }
   src[o] = s;
   if (hg) gs[o] = q;
 }
 
-static void gather(const int hg, const CableOp *op, const ptrdiff_t *slice_start,
-                   const double *area_cm2, const double *j_uA_cm2, const double *g_mS_cm2,
-                   const double *i_stim, double *src, double *gs) {
+#define GATHER_ARGS hg, ix, n, ld, slice_start, of, area_cm2, j_uA_cm2, g_mS_cm2, i_stim, src, gs
+static void gather(const int hg, const int ix, const CableOp *op, const ptrdiff_t *slice_start,
+                   const int32_t *of, const double *area_cm2, const double *j_uA_cm2,
+                   const double *g_mS_cm2, const double *i_stim, double *src, double *gs) {
   const int n = op->n;
   const ptrdiff_t nn = (ptrdiff_t)op->nf * n, ld = op->ld;
   /* One node per iteration, its patches summed in patch order: deterministic. Serial below
    * CABLE_PAR_MIN without entering an OpenMP region (see run()). */
   if (nn < CABLE_PAR_MIN) {
-    for (ptrdiff_t i = 0; i < nn; i++)
-      gather_node(hg, n, ld, slice_start, area_cm2, j_uA_cm2, g_mS_cm2, i_stim, src, gs, i);
+    for (ptrdiff_t i = 0; i < nn; i++) gather_node(GATHER_ARGS, i);
     return;
   }
 #pragma omp parallel for default(none) schedule(static) \
-    shared(hg, n, nn, ld, slice_start, area_cm2, j_uA_cm2, g_mS_cm2, i_stim, src, gs)
-  for (ptrdiff_t i = 0; i < nn; i++)
-    gather_node(hg, n, ld, slice_start, area_cm2, j_uA_cm2, g_mS_cm2, i_stim, src, gs, i);
+    shared(hg, ix, n, nn, ld, slice_start, of, area_cm2, j_uA_cm2, g_mS_cm2, i_stim, src, gs)
+  for (ptrdiff_t i = 0; i < nn; i++) gather_node(GATHER_ARGS, i);
 }
 
+/* The four variants, each with constant flags so that its loop has no branch on them. */
 void cable_kernel_gather(const CableOp *op, const ptrdiff_t *slice_start,
                          const double *area_cm2, const double *j_uA_cm2,
                          const double *i_stim, double *src) {
-  gather(0, op, slice_start, area_cm2, j_uA_cm2, NULL, i_stim, src, NULL);
+  gather(0, 0, op, slice_start, NULL, area_cm2, j_uA_cm2, NULL, i_stim, src, NULL);
 }
 
 void cable_kernel_gather_lin(const CableOp *op, const ptrdiff_t *slice_start,
                              const double *area_cm2, const double *j_uA_cm2,
                              const double *g_mS_cm2, const double *i_stim, double *src,
                              double *g_node_mS) {
-  gather(1, op, slice_start, area_cm2, j_uA_cm2, g_mS_cm2, i_stim, src, g_node_mS);
+  gather(1, 0, op, slice_start, NULL, area_cm2, j_uA_cm2, g_mS_cm2, i_stim, src, g_node_mS);
+}
+
+void cable_kernel_gather_grouped(const CableOp *op, const ptrdiff_t *slice_start,
+                                 const int32_t *of, const double *area_cm2,
+                                 const double *j_uA_cm2, const double *i_stim, double *src) {
+  gather(0, 1, op, slice_start, of, area_cm2, j_uA_cm2, NULL, i_stim, src, NULL);
+}
+
+void cable_kernel_gather_lin_grouped(const CableOp *op, const ptrdiff_t *slice_start,
+                                     const int32_t *of, const double *area_cm2,
+                                     const double *j_uA_cm2, const double *g_mS_cm2,
+                                     const double *i_stim, double *src, double *g_node_mS) {
+  gather(1, 1, op, slice_start, of, area_cm2, j_uA_cm2, g_mS_cm2, i_stim, src, g_node_mS);
 }
 
 /* ---- implicit theta-method (backward Euler theta = 1, Crank-Nicolson theta = 1/2) -------

@@ -163,6 +163,7 @@ static MhhConst MHH(mhh_const)(const MembraneParams *p) {
 /* The loop, instantiated per constant (cls, sq, fe). Serial below 2048 patches (the
  * single-patch integrator calls it with n = 1). Static schedule: fixed partition. */
 /* (one string literal: _Pragma does not concatenate) */
+#ifndef MHH_BLOCK
 #define MHH_OMP _Pragma("omp parallel for simd default(none) schedule(static) reduction(+ : bad) if (n >= 2048) firstprivate(c, phidt, n) shared(V_mV, m, h, nk, m_ls, h_ls, gNa, gK, gL, ac, eps, eps_pl, I_uA_cm2, G_mS_cm2)")
 #define MHH_LOOP(CLS, SQ, FE, HG)                                                            \
   {                                                                                          \
@@ -173,6 +174,90 @@ static MhhConst MHH(mhh_const)(const MembraneParams *p) {
                        CLS ? ac[i] : 0.0, eps[i], eps_pl[i], &I_uA_cm2[i],                  \
                        HG ? &G_mS_cm2[i] : NULL);                                            \
   }
+#else
+/* Blocked (the fast twin): every patch goes through one compiled block of MHH_BLOCK lanes, the
+ * remainder too (padded with a quiet patch), so a patch's result does not depend on its place
+ * in the array, on n or on the thread count. The plain `parallel for simd` loop gave the vector
+ * body (libmvec exp) to most patches but scalar exp to each chunk's remainder, and ran scalar
+ * altogether below the OpenMP threshold (5x slower there): equal inputs gave results differing
+ * in the last bits, which patch groups (src/electric/elec_groups.c) cannot have. */
+typedef int (*MhhBlockFn)(MhhConst, double, const double *restrict, double *restrict,
+                          double *restrict, double *restrict, double *restrict, double *restrict,
+                          const double *restrict, const double *restrict,
+                          const double *restrict, const double *restrict,
+                          const double *restrict, const double *restrict, double *restrict,
+                          double *restrict);
+#define MHH_BLOCK_FN(CLS, SQ, FE, HG)                                                        \
+  static __attribute__((noinline)) int mhh_block_##CLS##SQ##FE##HG(                          \
+      MhhConst c, double phidt, const double *restrict V_mV, double *restrict m,            \
+      double *restrict h, double *restrict nk, double *restrict m_ls, double *restrict h_ls, \
+      const double *restrict gNa, const double *restrict gK, const double *restrict gL,     \
+      const double *restrict ac, const double *restrict eps, const double *restrict eps_pl, \
+      double *restrict I_uA_cm2, double *restrict G_mS_cm2) {                               \
+    int bad = 0;                                                                             \
+    _Pragma("omp simd reduction(+ : bad)")                                                   \
+    for (int l = 0; l < MHH_BLOCK; ++l)                                                      \
+      bad += mhh_patch(CLS, SQ, FE, HG, c, phidt, V_mV[l], &m[l], &h[l], &nk[l],             \
+                       CLS ? &m_ls[l] : NULL, CLS ? &h_ls[l] : NULL, gNa[l], gK[l], gL[l],   \
+                       CLS ? ac[l] : 0.0, eps[l], eps_pl[l], &I_uA_cm2[l],                  \
+                       HG ? &G_mS_cm2[l] : NULL);                                            \
+    return bad;                                                                              \
+  }
+#define MHH_BLOCK_FN2(CLS, SQ, FE) MHH_BLOCK_FN(CLS, SQ, FE, 0) MHH_BLOCK_FN(CLS, SQ, FE, 1)
+#define MHH_BLOCK_FN3(CLS, SQ) MHH_BLOCK_FN2(CLS, SQ, 0) MHH_BLOCK_FN2(CLS, SQ, 1)
+MHH_BLOCK_FN3(0, 0)
+MHH_BLOCK_FN3(0, 1)
+MHH_BLOCK_FN3(1, 0)
+MHH_BLOCK_FN3(1, 1)
+
+/* The last r < MHH_BLOCK patches through the same block: copied in, padded with a resting,
+ * passive patch (gates 1/2, no conductance: never a fault), copied out. */
+static int mhh_tail(MhhBlockFn fn, int cls, int hg, MhhConst c, double phidt, ptrdiff_t r,
+                    const double *V_mV, double *m, double *h, double *nk, double *m_ls,
+                    double *h_ls, const double *gNa, const double *gK, const double *gL,
+                    const double *ac, const double *eps, const double *eps_pl, double *I,
+                    double *G) {
+  enum { B = MHH_BLOCK };
+  double v[B], xm[B], xh[B], xn[B], xml[B], xhl[B], gn[B], gk[B], gl[B], xa[B], xe[B], xp[B],
+      xi[B], xg[B];
+  for (int l = 0; l < B; ++l) {
+    const int in = l < r;
+    v[l] = in ? V_mV[l] : -65.0;
+    xm[l] = in ? m[l] : 0.5, xh[l] = in ? h[l] : 0.5, xn[l] = in ? nk[l] : 0.5;
+    xml[l] = in && cls ? m_ls[l] : 0.5, xhl[l] = in && cls ? h_ls[l] : 0.5;
+    gn[l] = in ? gNa[l] : 0.0, gk[l] = in ? gK[l] : 0.0, gl[l] = in ? gL[l] : 0.0;
+    xa[l] = in && cls ? ac[l] : 0.0, xe[l] = in ? eps[l] : 0.0, xp[l] = in ? eps_pl[l] : 0.0;
+  }
+  int bad = fn(c, phidt, v, xm, xh, xn, xml, xhl, gn, gk, gl, xa, xe, xp, xi, xg);
+  for (ptrdiff_t l = 0; l < r; ++l) {
+    m[l] = xm[l], h[l] = xh[l], nk[l] = xn[l], I[l] = xi[l];
+    if (cls) m_ls[l] = xml[l], h_ls[l] = xhl[l];
+    if (hg) G[l] = xg[l];
+  }
+  return bad;
+}
+
+#define MHH_OFF(CLS, P, i) ((CLS) ? (P) + (i) : NULL)
+#define MHH_LOOP(CLS, SQ, FE, HG)                                                            \
+  {                                                                                          \
+    const ptrdiff_t nb = n / MHH_BLOCK;                                                      \
+    _Pragma("omp parallel for default(none) schedule(static) reduction(+ : bad) if (n >= 2048) firstprivate(c, phidt, nb) shared(V_mV, m, h, nk, m_ls, h_ls, gNa, gK, gL, ac, eps, eps_pl, I_uA_cm2, G_mS_cm2)") \
+    for (ptrdiff_t b = 0; b < nb; ++b) {                                                     \
+      const ptrdiff_t i = b * MHH_BLOCK;                                                     \
+      bad += mhh_block_##CLS##SQ##FE##HG(c, phidt, V_mV + i, m + i, h + i, nk + i,            \
+                                         MHH_OFF(CLS, m_ls, i), MHH_OFF(CLS, h_ls, i),       \
+                                         gNa + i, gK + i, gL + i, MHH_OFF(CLS, ac, i),       \
+                                         eps + i, eps_pl + i, I_uA_cm2 + i,                  \
+                                         MHH_OFF(HG, G_mS_cm2, i));                          \
+    }                                                                                        \
+    const ptrdiff_t i0 = nb * MHH_BLOCK;                                                     \
+    if (i0 < n)                                                                              \
+      bad += mhh_tail(mhh_block_##CLS##SQ##FE##HG, CLS, HG, c, phidt, n - i0, V_mV + i0,     \
+                      m + i0, h + i0, nk + i0, MHH_OFF(CLS, m_ls, i0), MHH_OFF(CLS, h_ls, i0), \
+                      gNa + i0, gK + i0, gL + i0, MHH_OFF(CLS, ac, i0), eps + i0,             \
+                      eps_pl + i0, I_uA_cm2 + i0, MHH_OFF(HG, G_mS_cm2, i0));                 \
+  }
+#endif
 
 #define MHH_DISPATCH2(CLS, SQ, FE)                                                           \
   do {                                                                                       \

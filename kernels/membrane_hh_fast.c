@@ -17,4 +17,5 @@ extern double pow(double, double);
 #endif
 
 #define MHH_SUFFIX _fast
+#define MHH_BLOCK 8 /* one AVX-512 vector of doubles */
 #include "membrane_hh_body.h"

@@ -320,6 +320,10 @@ static const NsKey KEYS[] = {
      "", "gates: Rush-Larsen, forward Euler, or the Strang-split second-order variant"},
     {"numerics", "fast_kernels", NS_KEY_BOOL, OFF(numerics.fast_kernels), "true", 0, 1, NULL, "",
      "use the fast-math (vectorised exp) membrane kernel; false = strict IEEE twin"},
+    {"numerics", "patch_groups", NS_KEY_BOOL, OFF(numerics.patch_groups), "true", 0, 1, NULL, "",
+     "integrate the membrane patches of one slice whose inputs are identical (gates, strains, "
+     "AC, channel densities) once, as one group; results are bit-identical to false "
+     "(docs/studies/patch-groups.md)"},
     {"numerics", "settle_ms", NS_KEY_DOUBLE, OFF(numerics.settle_ms), "50", 0, 1e4, NULL, "ms",
      "before t = 0 the electrical state relaxes this long unstimulated and uncoupled, from each "
      "slice's own rest to the cable's (myelinated fibres: nodes and internodes differ)"},

@@ -158,6 +158,7 @@ typedef struct {
     double dt_us;
     int gate_scheme; /* NsGateScheme */
     int fast_kernels;
+    int patch_groups;     /* integrate patches with identical inputs once (bit-identical) */
     int current_coupling; /* explicit|linearized|auto (NS_COUPLING_*) */
     double settle_ms;     /* unstimulated, uncoupled relaxation to rest before t = 0 */
     int allow_coarse_dt;  /* run although dt_us is above the spike's rise time */

@@ -28,6 +28,9 @@
  * buffers are refilled before each use). */
 int elec_state_io(Elec *e, CkptIO *io) {
   if (e->patch) return patch_state_io(e, io);
+  /* the per-patch arrays are the record: scattered before a write, regrouped after a read */
+  if (io->write) elec_groups_sync(e);
+  else e->grp.stale = e->grp.v_stale = 0; /* what the read brings is newer than the groups */
   MembraneState *ms = &e->ms;
   const size_t np = (size_t)ms->n, nn = (size_t)e->cable.nf * e->cable.ld, npr = (size_t)e->nprobe;
   const size_t nf = (size_t)e->cable.nf;
@@ -51,28 +54,35 @@ int elec_state_io(Elec *e, CkptIO *io) {
       CKPT_MEMBER("cv_t_cross1", e->cv, t_cross[1], nf),
   };
   int rc = ckpt_table(io, "/state/elec", t, sizeof t / sizeof *t);
-  return rc ? rc : elec_adapt_state_io(e, io);
+  if (rc) return rc;
+  if (!io->write) elec_groups_form(e);
+  return elec_adapt_state_io(e, io);
 }
 double elec_dt_ms(const Elec *e) { return e->dt; }
 
 void elec_update_trauma(Elec *e) {
   if (e->patch) return; /* its AC is fixed by the prescribed strain */
   const MembraneState *ms = &e->ms;
+  int changed = 0;
   for (ptrdiff_t i = 0; i < e->g->patches.n; i++)
     if (ms->ac[i] < e->ac_target[i] &&
         membrane_law_strain(ms->eps[i], e->mp.law_plastic ? ms->eps_pl[i] : 0.0) >= e->trauma_strain)
-      ms->ac[i] = e->ac_target[i];
+      ms->ac[i] = e->ac_target[i], changed = 1;
+  if (changed) elec_groups_form(e); /* an input changed: traumatised patches split off */
 }
 
 SliceMean elec_slice_mean(const Elec *e, int f, int k) {
   const Patches *p = &e->g->patches;
   const MembraneState *ms = &e->ms;
+  const int grp = e->grp.on; /* the gates are the groups' (per-patch ones may lag) */
+  const MembraneState *gs = grp ? &e->grp.s : ms;
   SliceMean r = {0};
   for (ptrdiff_t i = p->slice_start[(ptrdiff_t)f * e->nz + k]; i < p->slice_start[(ptrdiff_t)f * e->nz + k + 1]; i++) {
     double a = e->area_cm2[i];
+    const ptrdiff_t j = grp ? e->grp.of[i] : i;
     MembraneStrainEffect se = membrane_strain_law(&e->mp, ms->eps[i], ms->eps_pl[i]);
     r.gNa += a * ms->gNa[i], r.gK += a * ms->gK[i], r.gL += a * ms->gL[i], r.cm += a * ms->cm[i];
-    r.m += a * ms->m[i], r.h += a * ms->h[i], r.n += a * ms->nk[i];
+    r.m += a * gs->m[j], r.h += a * gs->h[j], r.n += a * gs->nk[j];
     r.ENa += a * se.E_Na_mV, r.EK += a * se.E_K_mV, r.ac += a * ms->ac[i];
     r.eps += a * ms->eps[i], r.eps_pl += a * ms->eps_pl[i], r.area += a;
   }
@@ -221,6 +231,9 @@ int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
   for (ptrdiff_t i = 0; i < np; i++)
     e->v_patch[i] = e->v[g->patches.fibre[i] * e->cable.ld + g->patches.k[i]];
   membrane_state_set_steady(&e->ms, &e->mp, e->v_patch);
+  if ((rc = elec_groups_init(e, s->numerics.patch_groups)))
+    return ns_err(err, "membrane: out of memory for the patch groups"), rc;
+  elec_groups_form(e);
   if ((rc = elec_setup_stimulus(e, s, err))) return rc;
   if (s->stimulus.kind == NS_STIM_POINT)
     snprintf(e->stim_text, sizeof e->stim_text, "stimulus.point_nA = %g", s->stimulus.point_nA);
@@ -239,6 +252,7 @@ int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
 void elec_destroy(Elec *e) {
   if (!e) return;
   membrane_state_fini(&e->ms);
+  elec_groups_fini(e);
   patch_destroy(e->patch);
   elec_adapt_destroy(e->adapt);
   cable_fini(&e->cable);
@@ -262,11 +276,21 @@ static void gather_patch_voltage(ptrdiff_t n, const int16_t *restrict fibre,
 const double *elec_patch_voltage(Elec *e) {
   const Patches *p = &e->g->patches;
   gather_patch_voltage(p->n, p->fibre, p->k, e->cable.ld, e->v, e->v_patch);
+  e->grp.v_stale = 0; /* newer than the groups' V */
   return e->v_patch;
 }
 
 void elec_set_patch_strains(Elec *e, const double *eps_total, const double *eps_plastic) {
   membrane_state_set_strains(&e->ms, eps_total, eps_plastic);
+  elec_groups_form(e); /* patches whose strains now differ split */
+}
+
+/* The membrane kernel over all patches, or once per patch group. */
+static ptrdiff_t membrane_step(Elec *e, MembraneGates scheme, double dt_ms) {
+  if (e->grp.on) return elec_groups_step(e, scheme, dt_ms);
+  const Patches *p = &e->g->patches;
+  gather_patch_voltage(p->n, p->fibre, p->k, e->cable.ld, e->v, e->v_patch);
+  return membrane_state_step(&e->ms, &e->mp, scheme, e->fast, dt_ms, e->v_patch);
 }
 
 /* ---- membrane faults (README "Faults") ------------------------------------------------ *
@@ -322,7 +346,8 @@ static void membrane_cause(const Elec *e, ptrdiff_t i, int q, char *b, size_t n)
              "smaller numerics.dt_us or numerics.current_coupling = linearized", dt_us);
 }
 
-static int membrane_trouble(const Elec *e, double t0, double t1, NsError *err) {
+static int membrane_trouble(Elec *e, double t0, double t1, NsError *err) {
+  elec_groups_sync(e); /* every member has its group's values: the first bad patch is named */
   const MembraneState *ms = &e->ms;
   const Patches *p = &e->g->patches;
   for (ptrdiff_t i = 0; i < ms->n; i++) {
@@ -407,24 +432,29 @@ int elec_step(Elec *e, double t, double t1, NsTimers *tm, NsError *err) {
   ptrdiff_t ld = e->cable.ld;
   int tmem = ns_timer_id(tm, "membrane"), tcab = ns_timer_id(tm, "cable");
   ns_timer_start(tm, tmem);
-  gather_patch_voltage(p->n, p->fibre, p->k, ld, e->v, e->v_patch);
   int rl2 = e->scheme == MEMBRANE_GATES_RL2;
   MembraneGates sch = rl2 ? MEMBRANE_GATES_RL : e->scheme;
   /* staggered gates (rl, fe) sit half a step ahead of V: with steps of varying length the
    * gates go from t - h_last/2 to t + dt/2, else they drift off the midpoint by half the
    * change of step (first order); a fixed step keeps its own dt, bit for bit */
   const double dtg = rl2 ? 0.5 * dt : e->adapt ? 0.5 * (e->h_last + dt) : dt;
-  ptrdiff_t bad = membrane_state_step(&e->ms, &e->mp, sch, e->fast, dtg, e->v_patch);
+  ptrdiff_t bad = membrane_step(e, sch, dtg);
   ns_timer_stop(tm, tmem);
   if (bad) return membrane_trouble(e, t, t + (rl2 ? 0.5 : 1.0) * dt, err);
   ns_timer_start(tm, tcab);
   int on = e->have_stim && cable_stim_fill(&e->cable, &e->stim, 1, t, dt, e->istim);
-  if (e->linearized)
-    cable_kernel_gather_lin(&e->cable.op, p->slice_start, e->area_cm2, e->ms.I, e->ms.G,
-                            on ? e->istim : NULL, e->src, e->gnode);
+  const double *is = on ? e->istim : NULL;
+  if (e->grp.on && e->linearized)
+    cable_kernel_gather_lin_grouped(&e->cable.op, p->slice_start, e->grp.of, e->area_cm2,
+                                    e->grp.s.I, e->grp.s.G, is, e->src, e->gnode);
+  else if (e->grp.on)
+    cable_kernel_gather_grouped(&e->cable.op, p->slice_start, e->grp.of, e->area_cm2,
+                                e->grp.s.I, is, e->src);
+  else if (e->linearized)
+    cable_kernel_gather_lin(&e->cable.op, p->slice_start, e->area_cm2, e->ms.I, e->ms.G, is,
+                            e->src, e->gnode);
   else
-    cable_kernel_gather(&e->cable.op, p->slice_start, e->area_cm2, e->ms.I,
-                        on ? e->istim : NULL, e->src);
+    cable_kernel_gather(&e->cable.op, p->slice_start, e->area_cm2, e->ms.I, is, e->src);
   /* C(V) frozen at the step start (charge form to O(alpha dV^2)): a first-order term even in
    * the second-order scheme, but alpha V dV ~ 1e-5 of C per step here, far below its error */
   if (e->alpha_mV2 > 0) {
@@ -447,8 +477,7 @@ int elec_step(Elec *e, double t, double t1, NsTimers *tm, NsError *err) {
   if ((rc = voltage_band(e, t, t + dt, on, err))) return rc;
   if (rl2) { /* Strang: the second half of the gate step at the new V */
     ns_timer_start(tm, tmem);
-    gather_patch_voltage(p->n, p->fibre, p->k, ld, e->v, e->v_patch);
-    bad = membrane_state_step(&e->ms, &e->mp, MEMBRANE_GATES_RL, e->fast, 0.5 * dt, e->v_patch);
+    bad = membrane_step(e, MEMBRANE_GATES_RL, 0.5 * dt);
     ns_timer_stop(tm, tmem);
     if (bad) return membrane_trouble(e, t + 0.5 * dt, t + dt, err);
   }

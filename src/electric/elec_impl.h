@@ -10,6 +10,19 @@
 enum { Q_T, Q_V, Q_M, Q_H, Q_N, Q_THETA, Q_ENA, Q_EK, NQ }; /* probe quantities */
 #define SPIKE_CAP 256
 
+/* Patch groups (numerics.patch_groups, elec_groups.c): the patches of one slice whose kernel
+ * inputs are equal to the bit share one integration. The per-patch arrays of Elec.ms stay the
+ * record (inputs always; gates, I, G and v_patch after elec_groups_sync). */
+typedef struct {
+  int want, on;           /* the scene asks for groups; groups formed (the kernel runs on s) */
+  int stale, v_stale;     /* per-patch gates/I/G, v_patch lag the groups' (lazy scatter) */
+  MembraneState s;        /* per group, first ng entries (capacity: one per patch) */
+  int32_t *of;            /* per patch: its group */
+  ptrdiff_t *rep;         /* per group: its first patch */
+  uint64_t *key;          /* per group: hash of its inputs (scratch of the forming) */
+  double *v;              /* per group: the V of the last kernel call */
+} ElecGroups;
+
 /* [electrical] model = patch: the space-clamped patch (patch.c); NULL in the cable mode. */
 typedef struct ElecPatch ElecPatch;
 /* numerics.dt_control = adaptive: the step-length control (elec_adapt.c); NULL when fixed. */
@@ -41,6 +54,7 @@ struct Elec {
   ElecPatch *patch;               /* non-NULL: patch mode (no cable, no patches of g) */
   ElecAdapt *adapt;               /* non-NULL: adaptive steps */
   char stim_text[96];             /* the stimulus strength as the scene gives it, for faults */
+  ElecGroups grp;
 };
 
 /* Area-weighted slice values: channel densities, gates, reversal potentials. */
@@ -62,3 +76,13 @@ int elec_adapt_create(Elec *e, const Scene *s, NsError *err);
 void elec_adapt_destroy(ElecAdapt *a);
 int elec_adapt_state_io(Elec *e, CkptIO *io);
 double *elec_adapt_vg(Elec *e);
+
+/* elec_groups.c. init: allocate (want = scene key); form: (re)build the groups from the
+ * per-patch state by exact equality (after any change of a patch's inputs); sync: scatter the
+ * groups' gates, I, G and V to the per-patch arrays; step: the membrane kernel on the groups
+ * (V gathered per group), the fault count as membrane_state_step's; fini: free. */
+int elec_groups_init(Elec *e, int want);
+void elec_groups_form(Elec *e);
+void elec_groups_sync(Elec *e);
+ptrdiff_t elec_groups_step(Elec *e, MembraneGates scheme, double dt_ms);
+void elec_groups_fini(Elec *e);

@@ -69,3 +69,13 @@ void cable_kernel_gather_lin(const CableOp *op, const ptrdiff_t *slice_start,
                              const double *area_cm2, const double *j_uA_cm2,
                              const double *g_mS_cm2, const double *i_stim, double *src,
                              double *g_node_mS);
+/* Patch groups: the same sums with patch p's density read from entry of[p] of per-group
+ * arrays (j, g of length the group count); bit-identical to the plain gathers when every
+ * patch's density equals its group's. */
+void cable_kernel_gather_grouped(const CableOp *op, const ptrdiff_t *slice_start,
+                                 const int32_t *of, const double *area_cm2,
+                                 const double *j_uA_cm2, const double *i_stim, double *src);
+void cable_kernel_gather_lin_grouped(const CableOp *op, const ptrdiff_t *slice_start,
+                                     const int32_t *of, const double *area_cm2,
+                                     const double *j_uA_cm2, const double *g_mS_cm2,
+                                     const double *i_stim, double *src, double *g_node_mS);
