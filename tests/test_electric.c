@@ -202,7 +202,9 @@ static void test_gate_out_of_range_reported(void **st) {
   MembraneState *ms = &e->ms;
   assert_true(ms->cls);
   const double v0 = elec_patch_voltage(e)[7];
+  elec_groups_sync(e); /* the per-patch record current, poked, then regrouped (patch groups) */
   ms->h_ls[7] = 1.5; /* Rush-Larsen relaxes it towards h_inf by ~0.1 % per step: still > 1 */
+  elec_groups_form(e);
   int rc = elec_step(e, 0.0, 0.005, &tm, &err);
   printf("  %s\n", err.msg);
   assert_int_equal(rc, NS_ERR_NUMERIC);
