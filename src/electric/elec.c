@@ -216,11 +216,19 @@ int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
   e->istim = ns_alloc_double(nn), e->cscale = ns_alloc_double(nn);
   if (!e->v || !e->src || !e->istim || !e->cscale) return NS_ERR_MEMORY;
   if (e->linearized && !(e->gnode = ns_alloc_double(nn))) return NS_ERR_MEMORY;
-  /* Each node starts at the resting potential of its own slice's membrane. */
+  /* Each node starts at the resting potential of its own slice's membrane (a pure function of
+   * the slice's means: the previous slice's root is reused when they are equal to the bit, as on
+   * a uniform fibre, where the search cost 0.5 s of a 5 mm axon's setup) */
+  double last[6] = {NAN}, vlast = NAN;
   for (int f = 0; f < e->cable.nf; f++)
     for (int k = 0; k < e->nz; k++) {
       SliceMean sm = elec_slice_mean(e, f, k);
-      double vr = membrane_rest_potential(&e->mp, sm.gNa, sm.gK, sm.gL, sm.ac, sm.eps, sm.eps_pl);
+      const double in[6] = {sm.gNa, sm.gK, sm.gL, sm.ac, sm.eps, sm.eps_pl};
+      double vr = !memcmp(in, last, sizeof in)
+                      ? vlast
+                      : membrane_rest_potential(&e->mp, sm.gNa, sm.gK, sm.gL, sm.ac, sm.eps,
+                                                sm.eps_pl);
+      memcpy(last, in, sizeof in), vlast = vr;
       if (!isfinite(vr)) {
         ns_err(err, "membrane: fibre #%d slice %d has no stable resting potential in "
                 "[-150, 60] mV (check E_*_mV, conductances and the prescribed strain)", f + 1, k);
