@@ -320,10 +320,13 @@ static const NsKey KEYS[] = {
      "", "gates: Rush-Larsen, forward Euler, or the Strang-split second-order variant"},
     {"numerics", "fast_kernels", NS_KEY_BOOL, OFF(numerics.fast_kernels), "true", 0, 1, NULL, "",
      "use the fast-math (vectorised exp) membrane kernel; false = strict IEEE twin"},
-    {"numerics", "patch_groups", NS_KEY_BOOL, OFF(numerics.patch_groups), "true", 0, 1, NULL, "",
-     "integrate the membrane patches of one slice whose inputs are identical (gates, strains, "
-     "AC, channel densities) once, as one group; results are bit-identical to false "
-     "(docs/studies/patch-groups.md)"},
+    {"numerics", "patch_groups", NS_KEY_ENUM, OFF(numerics.patch_groups), "on", 0, 0,
+     "off|on|lumped", "",
+     "on: the membrane patches of one slice whose inputs are identical (gates, strains, AC, "
+     "channel densities) are integrated once, as one group, and the cable still sums area x "
+     "current patch by patch: bit-identical to off; lumped: the cable takes each group's "
+     "current x its total area (round-off from off, a fraction of the gather's work; "
+     "docs/studies/patch-groups.md)"},
     {"numerics", "settle_ms", NS_KEY_DOUBLE, OFF(numerics.settle_ms), "50", 0, 1e4, NULL, "ms",
      "before t = 0 the electrical state relaxes this long unstimulated and uncoupled, from each "
      "slice's own rest to the cable's (myelinated fibres: nodes and internodes differ)"},

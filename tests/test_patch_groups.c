@@ -85,13 +85,15 @@ typedef struct {
   Elec *e;
 } Run;
 
-static void run_open(Run *r, const char **sets, size_t n, int groups) {
+static void run_open(Run *r, const char **sets, size_t n, const char *groups) {
   NsError err = {{0}};
   scene_defaults(&r->s);
   if (scene_load_file(&r->s, "scenes/bundle_electrical.ini", &err)) fail_msg("%s", err.msg);
   for (size_t i = 0; i < n; i++)
     if (scene_set(&r->s, sets[i], &err)) fail_msg("%s", err.msg);
-  if (scene_set(&r->s, groups ? "numerics.patch_groups=on" : "numerics.patch_groups=off", &err) ||
+  char key[64];
+  snprintf(key, sizeof key, "numerics.patch_groups=%s", groups);
+  if (scene_set(&r->s, key, &err) ||
       scene_validate(&r->s, &err) || geometry_create(&r->g, &r->s, &err) ||
       elec_check(&r->s, &r->g, &err) || elec_create(&r->e, &r->s, &r->g, &err))
     fail_msg("%s", err.msg);
@@ -124,7 +126,7 @@ static void same_state(Run *a, Run *b, long step) {
  * fibre #3 at 0.05 beyond trauma_strain, the rest 0), which must split its groups. */
 static void lockstep(const char **sets, size_t n, long nstep, long strain_at) {
   Run a, b;
-  run_open(&a, sets, n, 1), run_open(&b, sets, n, 0);
+  run_open(&a, sets, n, "on"), run_open(&b, sets, n, "off");
   assert_true(a.e->grp.on && !b.e->grp.on);
   const ptrdiff_t np = a.g.patches.n, nodes = (ptrdiff_t)a.g.bundle.nfibre * a.g.grid.nz;
   const ptrdiff_t ng0 = a.e->grp.s.n;
@@ -158,7 +160,7 @@ static void lockstep(const char **sets, size_t n, long nstep, long strain_at) {
 static void test_unstrained_fibre_one_group_per_node(void **st) {
   (void)st;
   Run a;
-  run_open(&a, NULL, 0, 1);
+  run_open(&a, NULL, 0, "on");
   const ptrdiff_t np = a.g.patches.n, nodes = (ptrdiff_t)a.g.bundle.nfibre * a.g.grid.nz;
   printf("  %td patches, %td cable nodes, %td groups\n", np, nodes, a.e->grp.s.n);
   assert_true(np >= 20 * nodes); /* the cut-cell patches: the work grouping saves */
@@ -188,12 +190,38 @@ static void test_grouped_equals_ungrouped_split(void **st) {
   lockstep(sets, sizeof sets / sizeof *sets, 800, 20);
 }
 
+/* lumped: the cable takes group current x group area, a different rounding of the same sum
+ * (36 terms a node, each rounded to 1.1e-16 relative): V within 1e-9 mV of off over the spike,
+ * where a wrong group area (one patch missing: 1/36 of the current) moves it by millivolts. */
+static void test_lumped_within_roundoff(void **st) {
+  (void)st;
+  const char *sets[] = {"stimulus.start_ms=0.2", "scene.t_end_ms=4"};
+  Run a, b;
+  run_open(&a, sets, 2, "lumped"), run_open(&b, sets, 2, "off");
+  NsTimers tm = {0};
+  NsError err = {{0}};
+  const double dt = elec_dt_ms(a.e);
+  double worst = 0, vmax = -100;
+  for (long k = 0; k < 800; k++) {
+    if (elec_step(a.e, k * dt, (k + 1) * dt, &tm, &err) ||
+        elec_step(b.e, k * dt, (k + 1) * dt, &tm, &err))
+      fail_msg("%s", err.msg);
+    for (ptrdiff_t i = 0; i < (ptrdiff_t)a.e->cable.nf * a.e->cable.ld; i++)
+      worst = fmax(worst, fabs(a.e->v[i] - b.e->v[i])), vmax = fmax(vmax, b.e->v[i]);
+  }
+  printf("  lumped vs off: max |dV| = %.3g mV (peak %.1f mV)\n", worst, vmax);
+  assert_true(vmax > 0);
+  assert_true(worst <= 1e-9);
+  run_close(&a), run_close(&b);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_fast_kernel_position_independent),
       cmocka_unit_test(test_unstrained_fibre_one_group_per_node),
       cmocka_unit_test(test_grouped_equals_ungrouped),
       cmocka_unit_test(test_grouped_equals_ungrouped_split),
+      cmocka_unit_test(test_lumped_within_roundoff),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

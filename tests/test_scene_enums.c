@@ -19,6 +19,9 @@ typedef struct {
 
 static const Choice CHOICES[] = {
     {"bundle", "size", "small", NS_SIZE_SMALL},
+    {"numerics", "patch_groups", "off", NS_GROUPS_OFF},
+    {"numerics", "patch_groups", "on", NS_GROUPS_ON},
+    {"numerics", "patch_groups", "lumped", NS_GROUPS_LUMPED},
     {"bundle", "size", "big", NS_SIZE_BIG},
     {"bundle", "fibre_type", "unmyelinated", NS_FIBRE_UNMYELINATED},
     {"bundle", "fibre_type", "myelinated", NS_FIBRE_MYELINATED},

@@ -25,6 +25,7 @@ typedef enum {
 typedef enum { NS_RISE_LINEAR = 0, NS_RISE_SMOOTH_STEP = 1 } NsBlastRise;
 /* AUTO: linearized where the cable step is implicit (implicit, cn), else explicit. */
 typedef enum { NS_COUPLING_EXPLICIT = 0, NS_COUPLING_LINEARIZED = 1, NS_COUPLING_AUTO = 2 } NsCurrentCoupling;
+typedef enum { NS_GROUPS_OFF = 0, NS_GROUPS_ON = 1, NS_GROUPS_LUMPED = 2 } NsPatchGroups;
 
 /* The stored value of every other enum key: the index of its choice in the schema's "a|b|c"
  * string (scene_keys.c). The drivers map these to the modules' own enums through tables;
@@ -158,7 +159,7 @@ typedef struct {
     double dt_us;
     int gate_scheme; /* NsGateScheme */
     int fast_kernels;
-    int patch_groups;     /* integrate patches with identical inputs once (bit-identical) */
+    int patch_groups;     /* off|on|lumped (NS_GROUPS_*): patches with equal inputs once */
     int current_coupling; /* explicit|linearized|auto (NS_COUPLING_*) */
     double settle_ms;     /* unstimulated, uncoupled relaxation to rest before t = 0 */
     int allow_coarse_dt;  /* run although dt_us is above the spike's rise time */

@@ -452,7 +452,12 @@ int elec_step(Elec *e, double t, double t1, NsTimers *tm, NsError *err) {
   ns_timer_start(tm, tcab);
   int on = e->have_stim && cable_stim_fill(&e->cable, &e->stim, 1, t, dt, e->istim);
   const double *is = on ? e->istim : NULL;
-  if (e->grp.on && e->linearized)
+  if (e->grp.on && e->grp.lumped && e->linearized) /* the groups as patches of their areas */
+    cable_kernel_gather_lin(&e->cable.op, e->grp.start, e->grp.area, e->grp.s.I, e->grp.s.G, is,
+                            e->src, e->gnode);
+  else if (e->grp.on && e->grp.lumped)
+    cable_kernel_gather(&e->cable.op, e->grp.start, e->grp.area, e->grp.s.I, is, e->src);
+  else if (e->grp.on && e->linearized)
     cable_kernel_gather_lin_grouped(&e->cable.op, p->slice_start, e->grp.of, e->area_cm2,
                                     e->grp.s.I, e->grp.s.G, is, e->src, e->gnode);
   else if (e->grp.on)

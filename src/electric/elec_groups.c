@@ -14,10 +14,11 @@
 
 #include "elec_impl.h"
 
-int elec_groups_init(Elec *e, int want) {
+int elec_groups_init(Elec *e, int mode) {
   ElecGroups *g = &e->grp;
-  const ptrdiff_t np = e->ms.n;
-  g->want = want && np > 0;
+  const ptrdiff_t np = e->ms.n, nsl = (ptrdiff_t)e->g->bundle.nfibre * e->nz;
+  g->want = mode != NS_GROUPS_OFF && np > 0;
+  g->lumped = mode == NS_GROUPS_LUMPED;
   if (!g->want) return NS_OK;
   int rc = membrane_state_init(&g->s, np, e->ms.cls);
   if (rc) return rc;
@@ -25,14 +26,16 @@ int elec_groups_init(Elec *e, int want) {
   g->rep = malloc((size_t)np * sizeof *g->rep);
   g->key = malloc((size_t)np * sizeof *g->key);
   g->v = ns_alloc_double(np);
-  return g->of && g->rep && g->key && g->v ? NS_OK : NS_ERR_MEMORY;
+  g->area = ns_alloc_double(np);
+  g->start = malloc((size_t)(nsl + 1) * sizeof *g->start);
+  return g->of && g->rep && g->key && g->v && g->area && g->start ? NS_OK : NS_ERR_MEMORY;
 }
 
 void elec_groups_fini(Elec *e) {
   ElecGroups *g = &e->grp;
   membrane_state_fini(&g->s);
-  free(g->of), free(g->rep), free(g->key);
-  ns_free(g->v);
+  free(g->of), free(g->rep), free(g->key), free(g->start);
+  ns_free(g->v), ns_free(g->area);
   memset(g, 0, sizeof *g);
 }
 
@@ -71,6 +74,7 @@ void elec_groups_form(Elec *e) {
   ptrdiff_t ng = 0;
   for (ptrdiff_t sl = 0; sl < nsl; sl++) {
     const ptrdiff_t g0 = ng; /* groups never span slices: a slice is one V */
+    g->start[sl] = g0;
     for (ptrdiff_t i = p->slice_start[sl]; i < p->slice_start[sl + 1]; i++) {
       double x[GI_N], y[GI_N];
       inputs(ms, i, x);
@@ -79,13 +83,15 @@ void elec_groups_form(Elec *e) {
       for (; q < ng; q++)
         if (g->key[q] == k && (inputs(ms, g->rep[q], y), !memcmp(x, y, sizeof x))) break;
       if (q == ng) {
-        g->rep[ng] = i, g->key[ng] = k, g->v[ng] = e->v_patch[i];
+        g->rep[ng] = i, g->key[ng] = k, g->v[ng] = e->v_patch[i], g->area[ng] = 0.0;
         copy_patch(&g->s, ng, ms, i);
         ng++;
       }
       g->of[i] = (int32_t)q;
+      g->area[q] += e->area_cm2[i];
     }
   }
+  g->start[nsl] = ng;
   g->s.n = ng;
   g->on = 1;
 }

@@ -15,12 +15,15 @@ enum { Q_T, Q_V, Q_M, Q_H, Q_N, Q_THETA, Q_ENA, Q_EK, NQ }; /* probe quantities 
  * record (inputs always; gates, I, G and v_patch after elec_groups_sync). */
 typedef struct {
   int want, on;           /* the scene asks for groups; groups formed (the kernel runs on s) */
+  int lumped;             /* the cable takes group current x group area (not bit-identical) */
   int stale, v_stale;     /* per-patch gates/I/G, v_patch lag the groups' (lazy scatter) */
   MembraneState s;        /* per group, first ng entries (capacity: one per patch) */
   int32_t *of;            /* per patch: its group */
   ptrdiff_t *rep;         /* per group: its first patch */
   uint64_t *key;          /* per group: hash of its inputs (scratch of the forming) */
   double *v;              /* per group: the V of the last kernel call */
+  double *area;           /* per group: its patches' area (cm^2, summed in patch order) */
+  ptrdiff_t *start;       /* per slice: its first group (nfibre nz + 1 offsets) */
 } ElecGroups;
 
 /* [electrical] model = patch: the space-clamped patch (patch.c); NULL in the cable mode. */
@@ -81,7 +84,7 @@ double *elec_adapt_vg(Elec *e);
  * per-patch state by exact equality (after any change of a patch's inputs); sync: scatter the
  * groups' gates, I, G and V to the per-patch arrays; step: the membrane kernel on the groups
  * (V gathered per group), the fault count as membrane_state_step's; fini: free. */
-int elec_groups_init(Elec *e, int want);
+int elec_groups_init(Elec *e, int mode);
 void elec_groups_form(Elec *e);
 void elec_groups_sync(Elec *e);
 ptrdiff_t elec_groups_step(Elec *e, MembraneGates scheme, double dt_ms);
