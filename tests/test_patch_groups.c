@@ -144,6 +144,13 @@ static void lockstep(const char **sets, size_t n, long nstep, long strain_at) {
              nodes);
       assert_true(a.e->grp.s.n > nodes); /* the strained patches split off */
     }
+    if (strain_at >= 0 && k == nstep / 2) { /* every patch its own strain: the per-patch path */
+      for (ptrdiff_t i = 0; i < np; i++) eps[i] = 1e-3 * (double)i / (double)np;
+      elec_set_patch_strains(a.e, eps, epl), elec_update_trauma(a.e);
+      elec_set_patch_strains(b.e, eps, epl), elec_update_trauma(b.e);
+      assert_int_equal(a.e->grp.s.n, np);
+      assert_false(a.e->grp.on);
+    }
     if (elec_step(a.e, k * dt, (k + 1) * dt, &tm, &err) ||
         elec_step(b.e, k * dt, (k + 1) * dt, &tm, &err))
       fail_msg("%s", err.msg);

@@ -289,6 +289,9 @@ const double *elec_patch_voltage(Elec *e) {
 }
 
 void elec_set_patch_strains(Elec *e, const double *eps_total, const double *eps_plastic) {
+  const size_t n = (size_t)e->ms.n * sizeof(double);
+  if (e->grp.want && n && !memcmp(e->ms.eps, eps_total, n) && !memcmp(e->ms.eps_pl, eps_plastic, n))
+    return; /* the same strains: the groups stand */
   membrane_state_set_strains(&e->ms, eps_total, eps_plastic);
   elec_groups_form(e); /* patches whose strains now differ split */
 }

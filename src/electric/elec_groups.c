@@ -48,11 +48,15 @@ static void inputs(const MembraneState *s, ptrdiff_t i, double x[GI_N]) {
   memcpy(x, v, sizeof v);
 }
 
-/* FNV-1a over the bytes: equal inputs, equal key (bits, so -0 and +0 or NaNs never merge). */
+/* A hash of the bits (so -0 and +0, or two NaNs, never merge): equal inputs, equal key. One
+ * multiply-xorshift per word (a bytewise FNV was 88 dependent multiplies a patch). */
 static uint64_t key_of(const double x[GI_N]) {
-  const unsigned char *b = (const unsigned char *)x;
-  uint64_t h = 1469598103934665603ull;
-  for (size_t q = 0; q < GI_N * sizeof(double); q++) h = (h ^ b[q]) * 1099511628211ull;
+  uint64_t h = 0x9e3779b97f4a7c15ull, w;
+  for (int q = 0; q < GI_N; q++) {
+    memcpy(&w, &x[q], sizeof w);
+    h = (h ^ w) * 0xff51afd7ed558ccdull;
+    h ^= h >> 32;
+  }
   return h;
 }
 
@@ -93,7 +97,9 @@ void elec_groups_form(Elec *e) {
   }
   g->start[nsl] = ng;
   g->s.n = ng;
-  g->on = 1;
+  /* every patch its own group (a strained fibre): the per-patch path, without the indirection
+   * (the per-patch arrays are current: synced above); lumped keeps its group areas */
+  g->on = ng < ms->n || g->lumped;
 }
 
 void elec_groups_sync(Elec *e) {
