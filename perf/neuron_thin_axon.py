@@ -7,7 +7,9 @@ for 0.2 ms at the near end at 20 and 100 ms, 140 ms. V at mid-axon (segment 250,
 probe at probe_z_fraction 0.5) every 25 us. Timed, each --repeat times (medians), one thread:
   NEURON CVODE atol 1e-3, NEURON Crank-Nicolson (secondorder = 2) dt 25 us,
   nervesim (the scene as it is; and each --set variant given), the whole process;
-and the L-inf error of each V trace against NEURON CVODE atol 1e-7 (the reference).
+and the L-inf error of each V trace against NEURON CVODE atol 1e-7 (the reference); with
+--floor-dt-us also nervesim's at a fine step: the part of its error that is the model's
+(geometry: nervesim's membrane sits at the mid-surface radius), not the step's.
 Exit 77 (skipped) when NEURON's Python module is not installed (Debian: python3-neuron).
 """
 import argparse
@@ -99,6 +101,9 @@ def main():
                     help="also run the binary with these --set values (repeatable)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per case, median (default 3)")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--floor-dt-us", type=float, default=0, metavar="DT",
+                    help="also run nervesim once at this step (e.g. 1) and print its L-inf: the "
+                    "model difference left when the step error is gone (untimed)")
     a = ap.parse_args()
     try:
         from neuron import h
@@ -135,6 +140,10 @@ def main():
     for name, walls, v in rows:
         m = statistics.median(walls)
         print(f"{name:<48} {m:8.3f} {m / base:8.2f} {linf(v, ref):9.3f}")
+    if a.floor_dt_us > 0:
+        _, v = nervesim_run(a.nervesim, a.scene, [f"numerics.dt_us={a.floor_dt_us:g}"], a.threads)
+        print(f"{'nervesim dt ' + format(a.floor_dt_us, 'g') + ' us (model difference)':<48} "
+              f"{'':>8} {'':>8} {linf(v, ref):9.3f}")
     return 0
 
 

@@ -362,11 +362,25 @@ STUDIES = [
     ("fas.md", "FAS multigrid: cycles against grid size", "tests/test_mech_mg.c"),
     ("piezo-resolve.md", "cost of the piezo re-solves", "see the file"),
     ("hard-cases.md", "numerical stability on hard cases", "see the file"),
+    ("patch-groups.md", "patch groups: each distinct membrane integrated once, bit-identical; "
+     "the thin axon against NEURON", "perf/neuron_thin_axon.py"),
 ]
 
 
 STUDY_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs",
                          "studies")
+
+
+# Side-by-side measurements made by hand (old against new binary in one run, against NEURON:
+# issue 15), kept in their own file so that a `make bench` keeps them.
+SIDE_BY_SIDE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "perf",
+                            "results", "side_by_side.md")
+
+
+def side_by_side_section(f):
+    if os.path.exists(SIDE_BY_SIDE):
+        with open(SIDE_BY_SIDE) as g:
+            f.write(g.read().rstrip() + "\n\n")
 
 
 def studies_section(f, md_dir):
@@ -449,6 +463,7 @@ def main():
         scene_section(f, rows)
         default_scene_section(f, rows, m)
         goals_section(f, rows, m)
+        side_by_side_section(f)
         studies_section(f, os.path.dirname(os.path.abspath(md_out)))
     os.replace(md_out + ".tmp", md_out)
     print(f"wrote {csv_out} and {md_out} ({len(rows)} rows)")
