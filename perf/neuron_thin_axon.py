@@ -47,7 +47,10 @@ def neuron_run(h, sec, mode, tol):
     """One NEURON run: wall seconds (init + integration) and the mid-axon V samples."""
     cv = h.CVode()
     v = h.Vector()
-    v.record(sec(0.5 + 0.5 / NSEG)._ref_v, DT_REC)  # segment 250 (centre 2505 um)
+    # at these times exactly (record with an interval Dt under CVODE dropped a few samples
+    # after a run at another tolerance); segment 250 (centre 2505 um)
+    tvec = h.Vector([i * DT_REC for i in range(int(round(T_END / DT_REC)) + 1)])
+    v.record(sec(0.5 + 0.5 / NSEG)._ref_v, tvec)
     t0 = time.perf_counter()
     if mode == "cvode":
         cv.active(1)
@@ -57,7 +60,10 @@ def neuron_run(h, sec, mode, tol):
         h.secondorder = 2
         h.dt = tol
     h.finitialize(-65.0)
-    h.continuerun(T_END)
+    if mode == "cvode":
+        cv.solve(T_END)  # continuerun under CVODE could stop a few samples short of T_END
+    else:
+        h.continuerun(T_END)
     wall = time.perf_counter() - t0
     cv.active(0)
     h.secondorder = 0
