@@ -181,7 +181,7 @@ static MhhConst MHH(mhh_const)(const MembraneParams *p) {
  * body (libmvec exp) to most patches but scalar exp to each chunk's remainder, and ran scalar
  * altogether below the OpenMP threshold (5x slower there): equal inputs gave results differing
  * in the last bits, which patch groups (src/electric/elec_groups.c) cannot have. */
-typedef int (*MhhBlockFn)(MhhConst, double, const double *restrict, double *restrict,
+typedef int (*MhhBlockFn)(MhhConst, double, ptrdiff_t, const double *restrict, double *restrict,
                           double *restrict, double *restrict, double *restrict, double *restrict,
                           const double *restrict, const double *restrict,
                           const double *restrict, const double *restrict,
@@ -189,18 +189,22 @@ typedef int (*MhhBlockFn)(MhhConst, double, const double *restrict, double *rest
                           double *restrict);
 #define MHH_BLOCK_FN(CLS, SQ, FE, HG)                                                        \
   static __attribute__((noinline)) int mhh_block_##CLS##SQ##FE##HG(                          \
-      MhhConst c, double phidt, const double *restrict V_mV, double *restrict m,            \
+      MhhConst c, double phidt, ptrdiff_t nb, const double *restrict V_mV, double *restrict m, \
       double *restrict h, double *restrict nk, double *restrict m_ls, double *restrict h_ls, \
       const double *restrict gNa, const double *restrict gK, const double *restrict gL,     \
       const double *restrict ac, const double *restrict eps, const double *restrict eps_pl, \
       double *restrict I_uA_cm2, double *restrict G_mS_cm2) {                               \
     int bad = 0;                                                                             \
-    _Pragma("omp simd reduction(+ : bad)")                                                   \
-    for (int l = 0; l < MHH_BLOCK; ++l)                                                      \
-      bad += mhh_patch(CLS, SQ, FE, HG, c, phidt, V_mV[l], &m[l], &h[l], &nk[l],             \
-                       CLS ? &m_ls[l] : NULL, CLS ? &h_ls[l] : NULL, gNa[l], gK[l], gL[l],   \
-                       CLS ? ac[l] : 0.0, eps[l], eps_pl[l], &I_uA_cm2[l],                  \
-                       HG ? &G_mS_cm2[l] : NULL);                                            \
+    for (ptrdiff_t b = 0; b < nb; ++b) {                                                     \
+      const ptrdiff_t o = b * MHH_BLOCK;                                                     \
+      _Pragma("omp simd reduction(+ : bad)")                                                 \
+      for (int l = 0; l < MHH_BLOCK; ++l)                                                    \
+        bad += mhh_patch(CLS, SQ, FE, HG, c, phidt, V_mV[o + l], &m[o + l], &h[o + l],       \
+                         &nk[o + l], CLS ? &m_ls[o + l] : NULL, CLS ? &h_ls[o + l] : NULL,   \
+                         gNa[o + l], gK[o + l], gL[o + l], CLS ? ac[o + l] : 0.0,            \
+                         eps[o + l], eps_pl[o + l], &I_uA_cm2[o + l],                        \
+                         HG ? &G_mS_cm2[o + l] : NULL);                                      \
+    }                                                                                        \
     return bad;                                                                              \
   }
 #define MHH_BLOCK_FN2(CLS, SQ, FE) MHH_BLOCK_FN(CLS, SQ, FE, 0) MHH_BLOCK_FN(CLS, SQ, FE, 1)
@@ -228,7 +232,7 @@ static int mhh_tail(MhhBlockFn fn, int cls, int hg, MhhConst c, double phidt, pt
     gn[l] = in ? gNa[l] : 0.0, gk[l] = in ? gK[l] : 0.0, gl[l] = in ? gL[l] : 0.0;
     xa[l] = in && cls ? ac[l] : 0.0, xe[l] = in ? eps[l] : 0.0, xp[l] = in ? eps_pl[l] : 0.0;
   }
-  int bad = fn(c, phidt, v, xm, xh, xn, xml, xhl, gn, gk, gl, xa, xe, xp, xi, xg);
+  int bad = fn(c, phidt, 1, v, xm, xh, xn, xml, xhl, gn, gk, gl, xa, xe, xp, xi, xg);
   for (ptrdiff_t l = 0; l < r; ++l) {
     m[l] = xm[l], h[l] = xh[l], nk[l] = xn[l], I[l] = xi[l];
     if (cls) m_ls[l] = xml[l], h_ls[l] = xhl[l];
@@ -237,14 +241,17 @@ static int mhh_tail(MhhBlockFn fn, int cls, int hg, MhhConst c, double phidt, pt
   return bad;
 }
 
+/* The blocks go MHH_CHUNK at a time to one call (one call per 8 patches cost 25 %). */
+#define MHH_CHUNK 64
 #define MHH_OFF(CLS, P, i) ((CLS) ? (P) + (i) : NULL)
 #define MHH_LOOP(CLS, SQ, FE, HG)                                                            \
   {                                                                                          \
-    const ptrdiff_t nb = n / MHH_BLOCK;                                                      \
-    _Pragma("omp parallel for default(none) schedule(static) reduction(+ : bad) if (n >= 2048) firstprivate(c, phidt, nb) shared(V_mV, m, h, nk, m_ls, h_ls, gNa, gK, gL, ac, eps, eps_pl, I_uA_cm2, G_mS_cm2)") \
-    for (ptrdiff_t b = 0; b < nb; ++b) {                                                     \
-      const ptrdiff_t i = b * MHH_BLOCK;                                                     \
-      bad += mhh_block_##CLS##SQ##FE##HG(c, phidt, V_mV + i, m + i, h + i, nk + i,            \
+    const ptrdiff_t nb = n / MHH_BLOCK, nc = (nb + MHH_CHUNK - 1) / MHH_CHUNK;               \
+    _Pragma("omp parallel for default(none) schedule(static) reduction(+ : bad) if (n >= 2048) firstprivate(c, phidt, nb, nc) shared(V_mV, m, h, nk, m_ls, h_ls, gNa, gK, gL, ac, eps, eps_pl, I_uA_cm2, G_mS_cm2)") \
+    for (ptrdiff_t k = 0; k < nc; ++k) {                                                     \
+      const ptrdiff_t i = k * MHH_CHUNK * MHH_BLOCK;                                         \
+      const ptrdiff_t cb = nb - k * MHH_CHUNK < MHH_CHUNK ? nb - k * MHH_CHUNK : MHH_CHUNK;  \
+      bad += mhh_block_##CLS##SQ##FE##HG(c, phidt, cb, V_mV + i, m + i, h + i, nk + i,        \
                                          MHH_OFF(CLS, m_ls, i), MHH_OFF(CLS, h_ls, i),       \
                                          gNa + i, gK + i, gL + i, MHH_OFF(CLS, ac, i),       \
                                          eps + i, eps_pl + i, I_uA_cm2 + i,                  \

@@ -17,5 +17,5 @@ extern double pow(double, double);
 #endif
 
 #define MHH_SUFFIX _fast
-#define MHH_BLOCK 8 /* one AVX-512 vector of doubles */
+#define MHH_BLOCK 16 /* two AVX-512 vectors of doubles */
 #include "membrane_hh_body.h"

@@ -114,8 +114,9 @@ if [ $rc -eq 0 ] && grep -q "a0: complete, skipped" "$T/k2.out" && grep -q "a1: 
 else bad sweep_mpi_rerun_resumes_failed "rc=$rc $(cat "$T/k2.out")"; fi
 
 # (3) SIGTERM to rank 1's sweep process stops the whole sweep: both ranks' scenes checkpoint,
-# every rank exits 143
-sweep_file "$T/h.ini" "$T/h" 150 "$LONG"
+# every rank exits 143 (patch groups off: with them a0 finished, 1.2 s, before the stop reached
+# rank 0; the scenes must outlast the signal's way)
+sweep_file "$T/h.ini" "$T/h" "150 numerics.patch_groups=off" "$LONG"
 "${MPIRUN[@]}" "$NS" sweep "$T/h.ini" --threads 1 >"$T/h1.out" 2>&1 &
 mp=$!; pids_to_reap+=("$mp")
 for i in $(seq 300); do [ -s "$T/h/a0.lock" ] && [ -s "$T/h/a1.lock" ] && break; sleep 0.1; done
