@@ -217,18 +217,24 @@ int elec_create(Elec **out, const Scene *s, const Geometry *g, NsError *err) {
   if (!e->v || !e->src || !e->istim || !e->cscale) return NS_ERR_MEMORY;
   if (e->linearized && !(e->gnode = ns_alloc_double(nn))) return NS_ERR_MEMORY;
   /* Each node starts at the resting potential of its own slice's membrane (a pure function of
-   * the slice's means: the previous slice's root is reused when they are equal to the bit, as on
-   * a uniform fibre, where the search cost 0.5 s of a 5 mm axon's setup) */
-  double last[6] = {NAN}, vlast = NAN;
+   * the slice's means: a root found for means equal to the bit is reused, from a few recent
+   * ones; a uniform fibre's slices take two or three values that differ in the last bits (the
+   * slices' lengths do), and the search cost 0.5 s of a 5 mm axon's setup) */
+  enum { NRC = 8 };
+  double rc_in[NRC][6], rc_v[NRC];
+  int nrc = 0;
   for (int f = 0; f < e->cable.nf; f++)
     for (int k = 0; k < e->nz; k++) {
       SliceMean sm = elec_slice_mean(e, f, k);
       const double in[6] = {sm.gNa, sm.gK, sm.gL, sm.ac, sm.eps, sm.eps_pl};
-      double vr = !memcmp(in, last, sizeof in)
-                      ? vlast
-                      : membrane_rest_potential(&e->mp, sm.gNa, sm.gK, sm.gL, sm.ac, sm.eps,
-                                                sm.eps_pl);
-      memcpy(last, in, sizeof in), vlast = vr;
+      int c = 0;
+      while (c < nrc && c < NRC && memcmp(in, rc_in[c], sizeof in)) c++;
+      double vr;
+      if (c < nrc && c < NRC) vr = rc_v[c];
+      else {
+        vr = membrane_rest_potential(&e->mp, sm.gNa, sm.gK, sm.gL, sm.ac, sm.eps, sm.eps_pl);
+        memcpy(rc_in[nrc % NRC], in, sizeof in), rc_v[nrc % NRC] = vr, nrc++;
+      }
       if (!isfinite(vr)) {
         ns_err(err, "membrane: fibre #%d slice %d has no stable resting potential in "
                 "[-150, 60] mV (check E_*_mV, conductances and the prescribed strain)", f + 1, k);
