@@ -49,8 +49,11 @@ expect sweep_duplicate_level_refused 2 "level 'a' is given twice" -- "$NS" sweep
 printf '[sweep]\nbase =\n' >"$T/nobase.ini"
 expect sweep_empty_base_refused 2 "[sweep] base is empty" -- "$NS" sweep "$T/nobase.ini"
 
+# The signal tests need scenes that outlast the signals' way: 150 ms with patch groups off
+# (with them a scene finished before the signal reached it).
+SLOW="150 numerics.patch_groups=off"
 # (2) a SIGKILLed sweep: its scenes get SIGTERM, save checkpoints and stop; nothing runs on
-sweep_file "$T/k.ini" "$T/k" 150
+sweep_file "$T/k.ini" "$T/k" "$SLOW"
 "$NS" sweep "$T/k.ini" -j 2 --threads 1 >"$T/k1.out" 2>&1 &
 sp=$!; pids_to_reap+=("$sp")
 for i in $(seq 100); do [ -s "$T/k/a0.lock" ] && [ -s "$T/k/a1.lock" ] && break; sleep 0.1; done
@@ -62,14 +65,14 @@ for i in $(seq 100); do alive=0; for k in $kids; do kill -0 "$k" 2>/dev/null && 
 if [ -n "$kids" ] && [ $alive -eq 0 ] && [ -f "$T/k/a0.ckpt.h5" ] && [ -f "$T/k/a1.ckpt.h5" ]; then ok sweep_sigkill_stops_children
 else bad sweep_sigkill_stops_children "children '$kids' alive=$alive; $(ls "$T/k")"; fi
 # the rerun: stale locks taken over and said, checkpoints resumed, the first logs kept
-sweep_file "$T/k.ini" "$T/k" 150
+sweep_file "$T/k.ini" "$T/k" "$SLOW"
 msg=$("$NS" sweep "$T/k.ini" -j 2 --threads 1 2>&1); rc=$?
 if [ $rc -eq 0 ] && [ "$(grep -c "stale lock" <<<"$msg")" -eq 2 ] && [ "$(grep -c "resuming from" <<<"$msg")" -eq 2 ] \
    && [ -s "$T/k/a0.log" ] && [ -s "$T/k/a0.1.log" ] && [ ! -e "$T/k/a0.lock" ]; then ok sweep_rerun_after_sigkill
 else bad sweep_rerun_after_sigkill "rc=$rc $msg; $(ls "$T/k")"; fi
 
 # (3) a second sweep while the first runs: "running elsewhere", exit 7, no log overwritten
-sweep_file "$T/b.ini" "$T/b" 150
+sweep_file "$T/b.ini" "$T/b" "$SLOW"
 # SIGHUP at its default disposition: under nohup or a CI runner it is inherited as ignored,
 # which nervesim honours (and the test below would then wait for the whole sweep)
 env --default-signal=HUP "$NS" sweep "$T/b.ini" -j 2 --threads 1 >"$T/b1.out" 2>&1 &
