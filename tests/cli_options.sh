@@ -121,8 +121,9 @@ vals=$(tail -n +2 d.csv | cut -d, -f"${col:-1}" | sort -u)
 [ -n "$col" ] && [ "$vals" = "nan" ] && ok baseline_load_nan_without_load || bad baseline_load_nan_without_load "col=$col '$vals'"
 
 # --- heartbeat on a non-terminal (stderr is a file here), at a test interval; none with -q
+# (patch groups off: with them the run can end within one interval)
 NERVESIM_HEARTBEAT_S=0.05 "$NS" run "$ROOT/scenes/bundle_electrical.ini" --set scene.t_end_ms=20 \
-  --set output.snapshot_interval_ms=0 -o e.h5 -f >/dev/null 2>hb.err
+  --set numerics.patch_groups=off --set output.snapshot_interval_ms=0 -o e.h5 -f >/dev/null 2>hb.err
 n=$(grep -c "ETA" hb.err)
 [ "$n" -ge 2 ] && tail -1 hb.err | grep -q "100%" && ok heartbeat_non_terminal || bad heartbeat_non_terminal "$n lines: $(cat hb.err)"
 NERVESIM_HEARTBEAT_S=0.05 "$NS" run "$ROOT/scenes/bundle_electrical.ini" --set scene.t_end_ms=1 \
