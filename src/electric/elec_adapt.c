@@ -67,9 +67,12 @@ double *elec_adapt_vg(Elec *e) { return e->adapt ? e->adapt->vg : NULL; }
 
 /* Everything elec_step writes that outlives the step (the rest is refilled before use). */
 static void state_arrays(Elec *e, double *arr[SV_N_ALL], size_t len[SV_N_ALL]) {
-  MembraneState *ms = &e->ms;
+  /* with patch groups the groups' state is what steps (no re-forming inside one step) */
+  const int grp = e->grp.on;
+  MembraneState *ms = grp ? &e->grp.s : &e->ms;
   double *p[SV_N_ALL] = {ms->m, ms->h, ms->nk, ms->cls ? ms->m_ls : NULL,
-                         ms->cls ? ms->h_ls : NULL, ms->I, ms->G, e->v_patch, e->v, e->cable.invc};
+                         ms->cls ? ms->h_ls : NULL, ms->I, ms->G, grp ? e->grp.v : e->v_patch,
+                         e->v, e->cable.invc};
   const size_t np = (size_t)ms->n, nn = (size_t)e->cable.nf * e->cable.ld;
   for (int q = 0; q < SV_N_ALL; q++) arr[q] = p[q], len[q] = q < SV_NP ? np : nn;
 }
@@ -83,6 +86,7 @@ void elec_adapt_save_restore(Elec *e, int save) {
     if (save) memcpy(e->adapt->save[q], arr[q], len[q] * sizeof(double));
     else memcpy(arr[q], e->adapt->save[q], len[q] * sizeof(double));
   }
+  if (!save && e->grp.on) e->grp.stale = e->grp.v_stale = 1; /* the groups' state is newer */
 }
 
 /* The filtered estimate of the step just taken (V0 in a->v0, the TR stage in a->vg, V1 in
