@@ -197,6 +197,37 @@ static void test_grouped_equals_ungrouped_split(void **st) {
   lockstep(sets, sizeof sets / sizeof *sets, 800, 20);
 }
 
+/* Adaptive steps (numerics.dt_control = adaptive): the accept/reject loop saves and restores
+ * the state that steps; with groups that is the groups'. Same step sequence, same bits. */
+static void test_grouped_equals_ungrouped_adaptive(void **st) {
+  (void)st;
+  const char *sets[] = {"stimulus.start_ms=0.2", "scene.t_end_ms=4", "numerics.dt_control=adaptive"};
+  Run a, b;
+  run_open(&a, sets, 3, "on"), run_open(&b, sets, 3, "off");
+  assert_true(elec_adaptive(a.e) && a.e->grp.on);
+  NsTimers tm = {0};
+  NsError err = {{0}};
+  double t = 0;
+  long n = 0;
+  while (t < 4.0) {
+    const double stop = fmin(4.0, elec_next_event(a.e, t));
+    double ta, tb;
+    if (elec_adapt_step(a.e, t, stop, &ta, &tm, &err) || elec_adapt_step(b.e, t, stop, &tb, &tm, &err))
+      fail_msg("%s", err.msg);
+    assert_true(ta == tb);
+    elec_observe(a.e, ta, 0), elec_observe(b.e, tb, 0);
+    t = ta, n++;
+    if (n % 20 == 0) same_state(&a, &b, n);
+  }
+  same_state(&a, &b, n);
+  long acc, rej, forced;
+  double h;
+  elec_adapt_counts(a.e, &acc, &rej, &forced, &h);
+  printf("  adaptive: %ld steps (%ld rejected), spikes %d\n", acc, rej, a.e->spk[2].count);
+  assert_true(a.e->spk[2].count >= 1);
+  run_close(&a), run_close(&b);
+}
+
 /* lumped: the cable takes group current x group area, a different rounding of the same sum
  * (36 terms a node, each rounded to 1.1e-16 relative): V within 1e-9 mV of off over the spike,
  * where a wrong group area (one patch missing: 1/36 of the current) moves it by millivolts. */
@@ -228,6 +259,7 @@ int main(void) {
       cmocka_unit_test(test_unstrained_fibre_one_group_per_node),
       cmocka_unit_test(test_grouped_equals_ungrouped),
       cmocka_unit_test(test_grouped_equals_ungrouped_split),
+      cmocka_unit_test(test_grouped_equals_ungrouped_adaptive),
       cmocka_unit_test(test_lumped_within_roundoff),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
