@@ -49,9 +49,10 @@ expect sweep_duplicate_level_refused 2 "level 'a' is given twice" -- "$NS" sweep
 printf '[sweep]\nbase =\n' >"$T/nobase.ini"
 expect sweep_empty_base_refused 2 "[sweep] base is empty" -- "$NS" sweep "$T/nobase.ini"
 
-# The signal tests need scenes that outlast the signals' way: 150 ms with patch groups off
-# (with them a scene finished before the signal reached it).
-SLOW="150 numerics.patch_groups=off"
+# The signal tests need scenes that outlast the signals' way: 400 ms on the strict kernel,
+# without patch groups, about 4 s (groups and the vectorised kernel made 150 ms 0.2 s, and a
+# scene finished before the signal reached it).
+SLOW="400 numerics.patch_groups=off numerics.fast_kernels=false"
 # (2) a SIGKILLed sweep: its scenes get SIGTERM, save checkpoints and stop; nothing runs on
 sweep_file "$T/k.ini" "$T/k" "$SLOW"
 "$NS" sweep "$T/k.ini" -j 2 --threads 1 >"$T/k1.out" 2>&1 &

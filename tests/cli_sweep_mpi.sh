@@ -94,7 +94,10 @@ LONG='[axis ac]
 a0 = membrane.AC=0
 a1 = membrane.AC=1
 '
-sweep_file "$T/k.ini" "$T/k" 20 "$LONG"
+# Long scenes run on the strict kernel without patch groups: the signal and kill tests need
+# them to outlast the signals' way (groups and the vectorised kernel made 20 ms 0.03 s)
+SLOW="numerics.patch_groups=off numerics.fast_kernels=false"
+sweep_file "$T/k.ini" "$T/k" "60 $SLOW" "$LONG"
 "${MPIRUN[@]}" "$NS" sweep "$T/k.ini" --threads 1 --checkpoint-every-ms 2 >"$T/k1.out" 2>&1 &
 mp=$!; pids_to_reap+=("$mp")
 for i in $(seq 300); do [ -s "$T/k/a1.lock" ] && [ -f "$T/k/a1.ckpt.h5" ] && break; sleep 0.1; done
@@ -106,7 +109,7 @@ if [ $rc -eq 6 ] && grep -q "a1: FAILED (could not run) (.*killed by signal 9); 
   ok sweep_mpi_rank1_failure_reported
 else bad sweep_mpi_rank1_failure_reported "rc=$rc kid=$kid $(cat "$T/k1.out")"; fi
 "${MPIRUN[@]}" "$NS" sweep "$T/k.ini" --threads 1 --checkpoint-every-ms 2 >"$T/k2.out" 2>&1; rc=$?
-sweep_file "$T/ks.ini" "$T/ks" 20 "$LONG"
+sweep_file "$T/ks.ini" "$T/ks" "60 $SLOW" "$LONG"
 "$NS" sweep "$T/ks.ini" --threads 1 >/dev/null 2>&1
 if [ $rc -eq 0 ] && grep -q "a0: complete, skipped" "$T/k2.out" && grep -q "a1: resuming from $T/k/a1.ckpt.h5" "$T/k2.out" \
    && grep -q "a1: ok" "$T/k2.out" && [ -s "$T/k/a1.1.log" ] && cmp "$T/k/summary.csv" "$T/ks/summary.csv"; then
@@ -114,9 +117,8 @@ if [ $rc -eq 0 ] && grep -q "a0: complete, skipped" "$T/k2.out" && grep -q "a1: 
 else bad sweep_mpi_rerun_resumes_failed "rc=$rc $(cat "$T/k2.out")"; fi
 
 # (3) SIGTERM to rank 1's sweep process stops the whole sweep: both ranks' scenes checkpoint,
-# every rank exits 143 (patch groups off: with them a0 finished, 1.2 s, before the stop reached
-# rank 0; the scenes must outlast the signal's way)
-sweep_file "$T/h.ini" "$T/h" "150 numerics.patch_groups=off" "$LONG"
+# every rank exits 143 (the scenes must outlast the signal's way: see SLOW)
+sweep_file "$T/h.ini" "$T/h" "400 $SLOW" "$LONG"
 "${MPIRUN[@]}" "$NS" sweep "$T/h.ini" --threads 1 >"$T/h1.out" 2>&1 &
 mp=$!; pids_to_reap+=("$mp")
 for i in $(seq 300); do [ -s "$T/h/a0.lock" ] && [ -s "$T/h/a1.lock" ] && break; sleep 0.1; done
