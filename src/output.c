@@ -192,6 +192,9 @@ static const SummaryColumn COLUMNS[] = {
     {"paper_peakV_after_t_ms", "ms", 0, "time of paper_peakV_after_mV"},
     {"paper_peakV_load_maxuz_mV", "mV", 0, "the paper's Figs 5-6: highest potential at maxuz "
                                           "during the load"},
+    {"paper_peakV_stim_maxuz_mV", "mV", 0, "the same from the first stimulus in the load to the "
+                                          "load's end (without the load onset's transient); NaN "
+                                          "without such a stimulus"},
     {"paper_PE_at_peakV", "1", 0, "the paper's Fig 7: largest equivalent plastic strain of the "
                                   "fibre at the time of peak_V_maxV_mV"},
     {"paper_Etot_at_peakV", "1", 0, "largest principal log strain of the fibre at the time of "

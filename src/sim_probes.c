@@ -122,9 +122,17 @@ int probes_paper(const Scene *s, const Geometry *g, const Elec *e, const Mechs *
                                 "paper_peakV_load_mV", "paper_peakV_load_t_ms",
                                 "paper_peakV_after_mV", "paper_peakV_after_t_ms",
                                 "paper_PE_at_peakV", "paper_Etot_at_peakV",
-                                "paper_peakV_load_maxuz_mV"};
+                                "paper_peakV_load_maxuz_mV", "paper_peakV_stim_maxuz_mV"};
   enum { C_ZUR, C_DL, C_DA, C_ZUZ, C_VUZ, C_TUZ, C_B0, C_B1, C_B2, C_PEUZ, C_ZV, C_VV, C_TV,
-         C_EV, C_PVL, C_PTL, C_PVA, C_PTA, C_PPE, C_PET, C_PVLZ, C_N };
+         C_EV, C_PVL, C_PTL, C_PVA, C_PTA, C_PPE, C_PET, C_PVLZ, C_PVSZ, C_N };
+  /* the first stimulus inside the load window: the stimulated response under the held load,
+   * without the membrane's own transient at the load's onset (docs/calibration.md, fit 2) */
+  double stim0 = NAN;
+  if (s->stimulus.enabled)
+    for (int i = 0; i < s->stimulus.start_ms.n; i++) {
+      double ts = s->stimulus.start_ms.v[i];
+      if (ts >= on && ts < off && !(ts >= stim0)) stim0 = ts;
+    }
   double *c[C_N];
   for (int j = 0; j < C_N; j++) {
     if (!(c[j] = summary_col(sum, names[j])))
@@ -154,8 +162,10 @@ int probes_paper(const Scene *s, const Geometry *g, const Elec *e, const Mechs *
           c[C_B1][f] = elec_window_median(t, v, n, on, off);
         c[C_B2][f] = elec_window_median(t, v, n, off, INFINITY);
         double tz;
-        if (s->load.type != NS_LOAD_NONE) /* the paper's Figs 5-6: peak V at maxuz, loaded */
+        if (s->load.type != NS_LOAD_NONE) { /* the paper's Figs 5-6: peak V at maxuz, loaded */
           window_peak(t, v, 1, cap, n, on, off, &c[C_PVLZ][f], &tz);
+          if (isfinite(stim0)) window_peak(t, v, 1, cap, n, stim0, off, &c[C_PVSZ][f], &tz);
+        }
       }
     }
     if (e) {

@@ -69,6 +69,36 @@ PYEOF
 )
 [ -s "$T/r.csv" ] && [ -z "$missing" ] && ok "shipped values name real scenes and columns" \
   || bad "shipped values name real scenes and columns" "missing: $missing"
+# paper_peakV_stim_maxuz_mV reads the maxuz node from the first stimulus inside the load: at
+# 60 % stretch (eps_max 0.55) the load's onset fires the membrane by itself (peak ~ +12 mV),
+# the stimulus at 4 ms finds it depolarised near -14 mV; both windows' maxima are taken here
+# from the node's V profile (the report prints 10 digits); no stimulus in the load: NaN
+"$NS" run "$ROOT/scenes/paper/small_un_s60_ac0.ini" --set scene.t_end_ms=5 --set load.on_ms=1 \
+  --set stimulus.start_ms=4 --set membrane.eps_max=0.55 --set grid.hz_um=2 --threads 1 --quiet \
+  -o "$T/q.h5" >/dev/null 2>&1
+"$NS" report "$T/q.h5" --csv >"$T/q.csv" 2>/dev/null
+"$NS" run "$ROOT/scenes/paper/small_un_s5_ac0.ini" --set scene.t_end_ms=2.5 --set load.on_ms=1 \
+  --set stimulus.start_ms=0.5 --set grid.hz_um=2 --threads 1 --quiet -o "$T/r0.h5" >/dev/null 2>&1
+"$NS" report "$T/r0.h5" --csv >"$T/r0.csv" 2>/dev/null
+got=$("$PY" - "$T/q.h5" "$T/q.csv" "$T/r0.csv" <<'PYEOF'
+import csv, math, sys
+import h5py
+h5, qcsv, r0csv = sys.argv[1:4]
+f3 = lambda p: [r for r in csv.DictReader(open(p)) if r["fibre"].split(".")[0] == "3"][0]
+row, row0 = f3(qcsv), f3(r0csv)
+with h5py.File(h5) as f:
+    k = int(f["/profiles/f3"].attrs["k_maxuz"])
+    v, t = f["/profiles/f3/V_mV"][k], f["/probes/f3/time_ms"][:]
+ws, wl = v[(t >= 4) & (t < 67)].max(), v[(t >= 1) & (t < 67)].max()
+a, b = float(row["paper_peakV_stim_maxuz_mV"]), float(row["paper_peakV_load_maxuz_mV"])
+close = lambda x, y: abs(x - y) <= 1e-8 * abs(y)
+print("ok" if close(a, ws) and close(b, wl) and a < b - 10
+      and math.isnan(float(row0["paper_peakV_stim_maxuz_mV"]))
+      else f"stim {a} want {ws}, load {b} want {wl}, no-stim {row0['paper_peakV_stim_maxuz_mV']}")
+PYEOF
+)
+[ "$got" = ok ] && ok "paper_peakV_stim_maxuz_mV: the stimulated window at maxuz, without the onset" \
+  || bad "paper_peakV_stim_maxuz_mV" "$got"
 echo "[  PASSED  ] $pass test(s)."
 [ $fail -eq 0 ] || echo "[  FAILED  ] $fail test(s)."
 [ $fail -eq 0 ]

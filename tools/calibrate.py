@@ -10,6 +10,7 @@ surrogate of each scene, and the parameters to fit with their start and bounds:
     scenes     = small_un_p25_ac0 small_my_p25_ac0
     quantities = ^displacement peak during loading$
     check_scenes = big_un_p25_ac0     # held out: run at the start and at the fit only
+    expr_map   = A=B                  # optional: read the rows' column A as column B
     overrides  = grid.hz_um=1 scene.t_end_ms=30
     [param ecm_E]
     key = material.ecm_E_GPa
@@ -113,12 +114,16 @@ def read_spec(path):
     params = [Param(s.split(None, 1)[1], cp[s]) for s in cp.sections() if s.startswith("param ")]
     if not params:
         die(f"{path}: no [param NAME] section")
+    for m in c.get("expr_map", "").split():
+        if "=" not in m:
+            die(f"{path}: expr_map entry '{m}' is not COLUMN=COLUMN")
     overrides = c.get("overrides", "").split()
     for o in overrides:
         if "=" not in o or "." not in o.split("=", 1)[0]:
             die(f"{path}: override '{o}' is not section.key=value")
     return {"name": c["name"].strip(), "scenes": c["scenes"].split(),
             "check_scenes": c.get("check_scenes", "").split(),
+            "expr_map": dict(m.split("=", 1) for m in c.get("expr_map", "").split()),
             "quantities": re.compile(c["quantities"].strip()), "overrides": overrides,
             "scenes_dir": c.get("scenes_dir", "scenes/paper"),
             "diff_step": float(c.get("diff_step", "0.1")),
@@ -131,6 +136,9 @@ def select_rows(values_path, spec, scenes):
                 and spec["quantities"].search(r["quantity"]) and r["relation"] in ("=", "~")]
     if not rows and scenes:
         die(f"no row of {values_path} matches the scenes {' '.join(scenes)} and the spec's quantities")
+    for r in rows:  # another reading of the same number (expr_map = OLD=NEW)
+        for old, new in spec["expr_map"].items():
+            r["expr"] = re.sub(rf"\b{re.escape(old)}\b", new, r["expr"])
     return rows
 
 
