@@ -13,12 +13,8 @@
 #include "ns_test.h"
 
 #include <stdlib.h>
-#include <string.h>
-#include <unistd.h>
 
-#include "../src/sim.h"
-#include "nervesim/common.h"
-#include "nervesim/geometry.h"
+#include "test_scene_util.h"
 
 typedef struct {
   long steps;
@@ -27,36 +23,15 @@ typedef struct {
 } Run;
 
 static Run run(const char *extra[], int nextra) {
-  const char *base[] = {"scene.t_end_ms=20", "bundle.length_um=2000", "grid.hz_um=20",
-                        "stimulus.start_ms=1", "output.probe_interval_ms=0.25",
-                        "output.probe_z_fraction=0.5", "numerics.allow_coarse_dt=true"};
-  NsError err = {{0}};
-  Scene s;
-  scene_defaults(&s);
-  if (scene_load_file(&s, "scenes/thin_axon.ini", &err)) fail_msg("%s", err.msg);
-  for (size_t i = 0; i < sizeof base / sizeof *base; i++)
-    if (scene_set(&s, base[i], &err)) fail_msg("%s", err.msg);
-  for (int i = 0; i < nextra; i++)
-    if (scene_set(&s, extra[i], &err)) fail_msg("%s", err.msg);
-  if (scene_validate(&s, &err)) fail_msg("%s", err.msg);
-  Geometry g;
-  if (geometry_create(&g, &s, &err) || sim_check(&s, &g, &err)) fail_msg("%s", err.msg);
-  char path[64];
-  snprintf(path, sizeof path, "/tmp/ns_test_adapt_%d.h5", (int)getpid());
-  NsH5 h;
-  if (io_create(&h, path, 1, &err)) fail_msg("%s", err.msg);
-  NsTimers t = {0};
-  SimOptions o = {.quiet = 1, .timers = &t};
-  NsSummary sum;
-  summary_init(&sum, g.bundle.nfibre);
-  SimResult res;
-  if (sim_run(&s, &g, h.file, &sum, &o, &res, &err)) fail_msg("%s", err.msg);
-  Run r = {.steps = res.steps};
-  if (io_read_f64(h.file, "/profiles/f1/V_mV", &r.v, &r.n, &err)) fail_msg("%s", err.msg);
-  io_abort(&h);
-  summary_free(&sum);
-  geometry_destroy(&g);
-  return r;
+  const char *sets[16] = {"scene.t_end_ms=20", "bundle.length_um=2000", "grid.hz_um=20",
+                          "stimulus.start_ms=1", "output.probe_interval_ms=0.25",
+                          "output.probe_z_fraction=0.5", "numerics.allow_coarse_dt=true"};
+  int n = 7;
+  for (int i = 0; i < nextra && n < 16; i++) sets[n++] = extra[i];
+  RunResult r = run_scene_read("scenes/thin_axon.ini", sets, n, "/profiles/f1/V_mV");
+  if (r.rc) fail_msg("%s", r.err.msg);
+  summary_free(&r.sum);
+  return (Run){.steps = r.steps, .v = r.data, .n = r.ndata};
 }
 
 static double linf(const Run *a, const Run *ref) {

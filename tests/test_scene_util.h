@@ -14,10 +14,15 @@ typedef struct {
   NsSummary sum;
   int rc;
   NsError err;
+  long steps;     /* the run's membrane steps */
+  double *data;   /* the dataset asked of run_scene_read (free it), else NULL */
+  size_t ndata;
 } RunResult;
 
-/* Run scene file + overrides to completion into a temporary file that is then discarded. */
-static inline RunResult run_scene(const char *file, const char **sets, int nsets) {
+/* Run scene file + overrides to completion into a temporary file that is then discarded;
+ * dataset (or NULL): a float64 dataset of the output read back before the file goes. */
+static inline RunResult run_scene_read(const char *file, const char **sets, int nsets,
+                                       const char *dataset) {
   RunResult r;
   memset(&r, 0, sizeof r);
   Scene s;
@@ -39,10 +44,17 @@ static inline RunResult run_scene(const char *file, const char **sets, int nsets
     summary_init(&r.sum, g.bundle.nfibre);
     SimResult res;
     r.rc = sim_run(&s, &g, h.file, &r.sum, &o, &res, &r.err);
+    r.steps = res.steps;
+    if (r.rc == 0 && dataset && io_read_f64(h.file, dataset, &r.data, &r.ndata, &r.err))
+      fail_msg("%s", r.err.msg);
     io_abort(&h);
   }
   geometry_destroy(&g);
   return r;
+}
+
+static inline RunResult run_scene(const char *file, const char **sets, int nsets) {
+  return run_scene_read(file, sets, nsets, NULL);
 }
 
 static inline double col(RunResult *r, const char *name, int fibre) {
