@@ -196,12 +196,14 @@ def child_cpu_s():
     return t.children_user + t.children_system
 
 
+def band(r):
+    """The row's agreement band: 25 % of the paper's value plus its absolute floor."""
+    return 0.25 * abs(float(r["paper"])) + (num(r["abs_floor"]) if r["abs_floor"] else 0.0)
+
+
 def residuals(vals, rows):
-    res = []
-    for v, r in zip(vals, rows):
-        paper, floor = float(r["paper"]), num(r["abs_floor"]) if r["abs_floor"] else 0.0
-        res.append(PENALTY if math.isnan(v) else (v - paper) / (0.25 * abs(paper) + floor))
-    return np.array(res)
+    return np.array([PENALTY if math.isnan(v) else (v - float(r["paper"])) / band(r)
+                     for v, r in zip(vals, rows)])
 
 
 def report(spec, rows, x0, v0, x, v, jac, runner, nfev, status, wall_s, spec_path, check_rows, checks):
@@ -242,7 +244,7 @@ def report(spec, rows, x0, v0, x, v, jac, runner, nfev, status, wall_s, spec_pat
            "|---|---|" + "---|" * len(p)]
     sens = []
     for i, r in enumerate(rows):
-        scale = 0.25 * abs(float(r["paper"])) + (num(r["abs_floor"]) if r["abs_floor"] else 0.0)
+        scale = band(r)
         row = [jac[i, j] * scale for j in range(len(p))]
         sens.append(row)
         md.append(f"| {r['scene']} | {r['quantity']} | " + " | ".join(f"{s:.3g}" for s in row) + " |")
